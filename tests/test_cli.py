@@ -152,3 +152,14 @@ def test_sigterm_stops_cleanly_and_flushes_retain(tmp_path: Path) -> None:
     assert g is not None
     cfg = load(DEFAULT)
     assert set(g.values) == {t.name for t in cfg.tags if t.retain}
+
+
+def test_log_level_is_accepted_in_any_case() -> None:
+    from plc_runtime.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["--log-level", "debug", "check"]).log_level == "DEBUG"
+    run = parser.parse_args(["run", "--log-level", "Warning"])
+    assert run.log_level_override == "WARNING"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "--log-level", "verbose"])

@@ -87,3 +87,12 @@ def test_hadolint_clean() -> None:
     assert HADOLINT is not None
     proc = subprocess.run([HADOLINT, str(REPO / "Dockerfile")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_dockerfile_python_modules_exist() -> None:
+    import importlib.util
+
+    modules = [m.group(1) for r in instructions("RUN") for m in re.finditer(r"python -m (\S+)", r)]
+    assert "plc_runtime.comm.opcua_aspace" in modules  # the address-space cache is prebuilt
+    for mod in modules:
+        assert importlib.util.find_spec(mod) is not None, mod

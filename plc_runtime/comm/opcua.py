@@ -27,6 +27,7 @@ from asyncua.crypto.security_policies import SECURITY_POLICY_TYPE_MAP
 from ..config import PlcConfig
 from . import Gateway
 from .opcua_access import PlcPermissions, PlcUserManager, rights_of
+from .opcua_aspace import close_cache
 from .opcua_gate import MethodGate, WriteGate
 from .opcua_history import PlcHistory
 from .opcua_model import MethodBinding, ModelPlan, add_model, plan_model
@@ -141,7 +142,10 @@ class OpcuaServer:
     async def _shutdown(self) -> None:
         server, self.server = self.server, None
         if server is not None:
-            await server.stop()
+            try:
+                await server.stop()
+            finally:
+                close_cache(server.iserver.aspace)
 
     # --- building ---
 

@@ -12,6 +12,8 @@ The server's own internal session is left as asyncua made it. Session timeouts a
 
 from __future__ import annotations
 
+import asyncio
+from pathlib import Path
 from typing import Any
 
 from asyncua import ua
@@ -20,6 +22,7 @@ from asyncua.server.internal_server import InternalServer
 from asyncua.server.internal_session import InternalSession
 
 from .opcua_access import rights_of
+from .opcua_aspace import build_cache, cache_dir, load_cache
 from .opcua_gate import MethodGate, WriteGate
 
 __all__ = ["PlcInternalServer", "PlcSession"]
@@ -93,6 +96,18 @@ class PlcInternalServer(InternalServer):
         self.max_session_timeout_ms = MAX_SESSION_TIMEOUT_S * 1000
         self.write_gate: WriteGate | None = None
         self.method_gate: MethodGate | None = None
+
+    async def load_standard_address_space(self, shelf_file: Path | None = None) -> None:
+        """The standard nodes from the cache of ``opcua_aspace`` when there is a good one;
+        else built as asyncua does and then cached for the next start."""
+        folder = cache_dir()
+        if shelf_file is not None or folder is None:
+            await super().load_standard_address_space(shelf_file)
+            return
+        if await asyncio.to_thread(load_cache, self.aspace, folder):
+            return
+        await super().load_standard_address_space(None)
+        await asyncio.to_thread(build_cache, self.aspace, folder)
 
     def create_session(
         self, name: str, user: User | None = None, external: bool = False

@@ -50,8 +50,9 @@ class GuardedProtocol(OPCUAProtocol):
                 self._refuse(f"a chunk of message type {kind!r}{chunk!r}")
                 return
             if not _HEADER <= size <= limit:
-                self._refuse(f"a {kind.decode()} chunk of {size} bytes (the receive buffer is "
-                             f"{limit} bytes)")
+                self._refuse(
+                    f"a {kind.decode()} chunk of {size} bytes (the receive buffer is {limit} bytes)"
+                )
                 return
             pos += size
         super().data_received(data)

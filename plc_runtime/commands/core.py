@@ -65,7 +65,11 @@ def register(sub: Any) -> None:
                    "on the real clock, so client load cannot delay the scan)")
     p.add_argument("--data-dir", metavar="DIR", help="override project.data_dir")
     p.add_argument(
-        "--log-level", dest="log_level_override", choices=["DEBUG", "INFO", "WARNING", "ERROR"]
+        "--log-level",
+        dest="log_level_override",
+        type=str.upper,
+        choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+        help="any case",
     )
     p.set_defaults(func=cmd_run)
 
