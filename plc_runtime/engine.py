@@ -25,6 +25,7 @@ import logging
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 
@@ -55,7 +56,8 @@ class TaskRun:
     spec: TaskSpec
     programs: list[Program]
     safe: list[tuple[Slot, bool | int | float]]  # outputs with a declared safe value
-    float_outputs: list[tuple[np.ndarray, np.ndarray, list[str]]]  # (view, indices, names)
+    # (item getter of a float dtype group, indices, names) of the tags the task writes
+    float_outputs: list[tuple[Callable[[int], float], list[int], list[str]]]
     state: int = STATE_RUN
     fault_reason: str = ""
     next_ns: int = 0
@@ -170,14 +172,15 @@ class ScanEngine:
         self, tspec: TaskSpec, programs: list[Program], written: Mapping[str, Slot]
     ) -> TaskRun:
         safe = [(s, s.spec.safe) for s in written.values() if s.spec.safe is not None]
-        groups: dict[object, tuple[np.ndarray, list[int], list[str]]] = {}
+        groups: dict[object, tuple[Callable[[int], float], list[int], list[str]]] = {}
         for s in written.values():
             if s.spec.type.is_float:
-                view = self.image.view(s)
-                g = groups.setdefault(s.dtype, (view, [], []))
+                # item access on the dtype group's memoryview gives Python floats
+                get = self.image.view(s).data.__getitem__
+                g = groups.setdefault(s.dtype, (get, [], []))
                 g[1].append(s.index)
                 g[2].append(s.spec.name)
-        floats = [(v, np.array(ix, dtype=np.intp), names) for v, ix, names in groups.values()]
+        floats = list(groups.values())
         run = TaskRun(tspec, programs, safe, floats)
         prefix = f"task.{tspec.name}"
         run.diag = self._diag_writer(prefix)
@@ -382,12 +385,14 @@ class ScanEngine:
                     f"longer than watchdog_ms = {run.spec.watchdog_ms:g}",
                 )
                 return
-        for view, idx, names in run.float_outputs:
-            vals = view[idx]
-            if not np.isfinite(vals).all():
-                bad = [n for n, v in zip(names, vals, strict=True) if not np.isfinite(v)]
-                self._fault(run, f"non-finite output value in {', '.join(bad)}")
-                return
+        for get, idx, names in run.float_outputs:
+            # one C-level pass: a NaN or infinity makes the (float64) sum non-finite; a sum of
+            # finite LREALs that overflows is told apart by the exact check below
+            if not isfinite(sum(map(get, idx))):
+                bad = [n for n, i in zip(names, idx, strict=True) if not isfinite(get(i))]
+                if bad:
+                    self._fault(run, f"non-finite output value in {', '.join(bad)}")
+                    return
         run.first_scan = False
 
     def _schedule(self, run: TaskRun, deadline: int, end: int) -> None:

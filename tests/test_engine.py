@@ -226,3 +226,30 @@ def test_dt_is_nan_free_and_time_monotonic() -> None:
         times.append(eng.snapshot().t_s)
     assert all(b >= a for a, b in itertools.pairwise(times))
     assert all(math.isfinite(t) for t in times)
+
+
+def test_finite_lreal_outputs_near_the_limit_are_not_a_fault() -> None:
+    """Two outputs of 1.5e308 (their sum overflows a float) are finite: no FAULT; an
+    infinite one is."""
+    cfg = loads(f"""
+tasks:
+  - {{name: main, interval_ms: 10, programs: [b]}}
+programs:
+  - {{name: b, class: "{PROGS}:BigLreals"}}
+tags:
+  - {{name: t.big, type: LREAL, access: readwrite}}
+  - {{name: t.x, type: LREAL, safe: 0.0}}
+  - {{name: t.y, type: LREAL, safe: 0.0}}
+""")
+    eng = ScanEngine(cfg, VirtualClock(), retain=False)
+    eng.submit({"t.big": 1.5e308})
+    eng.run_for(0.1)
+    snap = eng.snapshot()
+    assert snap["task.main.state"] == STATE_RUN
+    assert (snap["t.x"], snap["t.y"]) == (1.5e308, 1.5e308)
+    eng.image.set("t.big", math.inf)  # past the door (which refuses infinities): the program
+    eng.run_for(0.02)
+    snap = eng.snapshot()
+    assert snap["task.main.state"] == STATE_FAULT
+    assert eng.task("main").fault_reason == "non-finite output value in t.x, t.y"
+    assert (snap["t.x"], snap["t.y"]) == (0.0, 0.0)

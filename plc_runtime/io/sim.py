@@ -239,6 +239,8 @@ class SimDriver(IODriver):
         self._raw_p: Handle[Any] | None = None
         self._raw_q: Handle[Any] | None = None
         self._width = [p.plant.boom.section_width_m(j) for j in range(self.plant.sections)]
+        self._width_key: tuple[float, ...] | None = None
+        self._open_width = 0.0
 
     # --- binding ---
 
@@ -488,7 +490,11 @@ class SimDriver(IODriver):
     @property
     def open_width_m(self) -> float:
         """Width sprayed now: each section's width times its valve opening."""
-        return sum(w * v for w, v in zip(self._width, self.state.valve_open, strict=True))
+        valves = self.state.valve_open
+        if valves is not self._width_key:  # the plant keeps one tuple while valves rest
+            self._width_key = valves
+            self._open_width = sum(w * v for w, v in zip(self._width, valves, strict=True))
+        return self._open_width
 
     @property
     def rate_l_per_ha(self) -> float:

@@ -107,3 +107,15 @@ class RetainCounter(Program):
         self.n.value = n
         self.half.value = n * 0.5
         self.odd.value = n % 2 == 1
+
+
+class BigLreals(Program):
+    """Writes ``t.big`` (LREAL) into two LREAL outputs every scan."""
+
+    def setup(self, io: TagBinder) -> None:
+        self.big = io.real("t.big")
+        self.outs = [io.real("t.x", write=True), io.real("t.y", write=True)]
+
+    def scan(self, ctx: ScanContext) -> None:
+        for out in self.outs:
+            out.value = self.big.value
