@@ -118,6 +118,7 @@ __all__ = [
 # Errors that put automatic into state 5 (ActivateRecoverMode TRUE)
 SUBSTITUTE_ERRORS = ERR_INPUT_PER | ERR_INPUT_INVALID | ERR_CALCULATION | ERR_SETPOINT_INVALID
 TUNING_STATES = (PRETUNING, FINE_TUNING)
+_new_tuple = tuple.__new__  # a NamedTuple built from a tuple, without its __new__
 
 
 @dataclass(slots=True)
@@ -512,24 +513,29 @@ class PIDCompact:
     def _outputs(self, u: float, pwm: bool, scan: _Scan) -> PIDOutputs:
         s = self.state
         per = max(-32768, min(32767, math.floor(u * PER_FULL_SCALE / 100.0 + 0.5)))
-        return PIDOutputs(
-            ScaledInput=s.pv,
-            Output=u,
-            Output_PER=per,
-            Output_PWM=pwm,
-            SetpointLimit_H=scan.sp_h,
-            SetpointLimit_L=scan.sp_l,
-            InputWarning_H=scan.warn_h,
-            InputWarning_L=scan.warn_l,
-            State=s.State,
-            Error=s.ErrorBits != 0,
-            ErrorBits=s.ErrorBits,
-            Warning=s.Warning,
-            Mode=s.Mode,
-            SUT_State=s.SUT_State,
-            TIR_State=s.TIR_State,
-            ProgressStatus=s.ProgressStatus,
-            Gain=s.gains.Gain,
-            Ti=s.gains.Ti,
-            Td=s.gains.Td,
+        g = s.gains
+        # positional, in PIDOutputs' field order (a keyword call costs three times as much)
+        return _new_tuple(
+            PIDOutputs,
+            (
+                s.pv,  # ScaledInput
+                u,  # Output
+                per,  # Output_PER
+                pwm,  # Output_PWM
+                scan.sp_h,  # SetpointLimit_H
+                scan.sp_l,  # SetpointLimit_L
+                scan.warn_h,  # InputWarning_H
+                scan.warn_l,  # InputWarning_L
+                s.State,
+                s.ErrorBits != 0,  # Error
+                s.ErrorBits,
+                s.Warning,
+                s.Mode,
+                s.SUT_State,
+                s.TIR_State,
+                s.ProgressStatus,
+                g.Gain,
+                g.Ti,
+                g.Td,
+            ),
         )

@@ -55,8 +55,7 @@ from __future__ import annotations
 
 import logging
 import math
-import operator
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -234,7 +233,7 @@ class SimDriver(IODriver):
         self._section_h: list[tuple[int, BoolHandle]] = []
         self._seen: dict[str, bool | int | float] = {}
         self._controls: list[tuple[str, Handle[Any]]] = []
-        self._extras: list[tuple[Any, Any, Callable[[tuple[float, ...]], Any]]] = []
+        self._extras: list[tuple[Handle[Any], int]] = []  # (handle, index in read_inputs' v)
         self._bypass_h: Handle[Any] | None = None
         self._raw_p: Handle[Any] | None = None
         self._raw_q: Handle[Any] | None = None
@@ -295,18 +294,9 @@ class SimDriver(IODriver):
         self._cmd_pump: FloatHandle = self._h["pump_speed"]  # type: ignore[assignment]
         self._raw_p = self._h.get("pressure_raw")
         self._raw_q = self._h.get("flow_raw")
-        # the true values are written with one numpy store per storage dtype
+        # the true values, through their handles (memoryview stores, cheaper than numpy's)
         roles = ("robot_speed", "pressure_true", "flow_true", "pump_speed_actual", "rate_true")
-        groups: dict[object, tuple[Any, list[int], list[int]]] = {}
-        for k, role in enumerate(roles):
-            h = self._h.get(role)
-            if h is not None:
-                slot = image.layout.slot(h.name)
-                g = groups.setdefault(slot.dtype, (image.view(slot), [], []))
-                g[1].append(slot.index)
-                g[2].append(k)
-        self._extras = [(view, np.array(ix, dtype=np.intp), operator.itemgetter(*ks))
-                        for view, ix, ks in groups.values()]
+        self._extras = [(h, k) for k, role in enumerate(roles) if (h := self._h.get(role))]
         self._controls = [
             (key, h)
             for key in ("fault_pressure", "fault_flow", "clog_nozzle", "clog_pct", "speed_cmd")
@@ -352,8 +342,8 @@ class SimDriver(IODriver):
             out = self.outputs
             v = (self.speed_kmh, out.pressure_bar, out.boom_flow_lpm, out.pump_speed_pct,
                  self.rate_l_per_ha)
-            for view, idx, pick in self._extras:
-                view[idx] = pick(v)
+            for h, k in self._extras:
+                h.value = v[k]
 
     def write_outputs(self) -> None:
         i = self._inputs
