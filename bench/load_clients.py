@@ -37,7 +37,13 @@ def modbus_poller(port: int, offset: int, hz: float, stop: MPEvent, out: Any) ->
 def opcua_monitor(port: int, names: list[str], interval_ms: float, stop: MPEvent,
                   out: Any) -> None:
     """Subscribe to ``names`` at ``interval_ms`` and count data-change notifications."""
+    import logging
+
     from asyncua import Client
+
+    # asyncua's client logs its publish loop's "client is disconnected" race at close as an
+    # error with a traceback; the result is reported through ``out`` instead
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
 
     class Handler:
         count = 0

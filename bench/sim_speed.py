@@ -3,7 +3,9 @@
 The default project (``hmi_tags.yaml``: the spray cascade on the ``sim`` plant, a 10 ms
 task) is run on the virtual clock; the factor is virtual seconds per CPU second
 (``time.process_time``, so another process on the machine does not count), best of the
-rounds. Run side by side, interleaved round by round, so a busy machine hits all alike:
+rounds (as timeit advises: on a shared machine the fastest round is the least disturbed
+one; the median of the rounds is printed beside it). Run side by side, interleaved round
+by round, so a busy machine hits all alike:
 
 * ``engine``: the same project with a program that does nothing and no plant (the
   engine's own cost per cycle: latch, snapshot, diagnostics);
@@ -14,7 +16,7 @@ rounds. Run side by side, interleaved round by round, so a busy machine hits all
 The goal is ``cascade`` >= 200x real time (50 us per 10 ms cycle). The program's own scan
 time is also measured directly (per scan, median and mean, timed around ``scan``).
 
-Run: ``python -m bench.sim_speed [--rounds 7] [--seconds 10]`` (prints JSON lines).
+Run: ``python -m bench.sim_speed [--rounds 15] [--seconds 5]`` (prints JSON lines).
 """
 
 from __future__ import annotations
@@ -89,8 +91,8 @@ def scan_times_us(plc: PlcHarness, seconds: float) -> list[float]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "hmi_tags.yaml"))
-    ap.add_argument("--rounds", type=int, default=7)
-    ap.add_argument("--seconds", type=float, default=10.0, help="virtual seconds per round")
+    ap.add_argument("--rounds", type=int, default=15)
+    ap.add_argument("--seconds", type=float, default=5.0, help="virtual seconds per round")
     args = ap.parse_args(argv)
     cfg = load(args.config)
     interval_s = cfg.tasks[0].interval_ms / 1000.0
@@ -100,16 +102,18 @@ def main(argv: list[str] | None = None) -> int:
         "cascade": lambda: harness(cfg),
     }
     plcs = {name: make() for name, make in sides.items()}
-    best = dict.fromkeys(plcs, float("inf"))
+    taken: dict[str, list[float]] = {name: [] for name in plcs}
     for _ in range(args.rounds):
         for name, plc in plcs.items():
-            best[name] = min(best[name], cpu_seconds(plc, args.seconds))
+            taken[name].append(cpu_seconds(plc, args.seconds))
+    best = {name: min(t) for name, t in taken.items()}
     cycles = args.seconds / interval_s
     us = {name: b / cycles * 1e6 for name, b in best.items()}
     emit("sim_speed_machine", **machine(), interval_ms=cfg.tasks[0].interval_ms)
     for name in plcs:
         emit("sim_speed", side=name, us_per_cycle=round(us[name], 2),
-             realtime_factor=round(args.seconds / best[name], 1))
+             realtime_factor=round(args.seconds / best[name], 1),
+             median_realtime_factor=round(args.seconds / statistics.median(taken[name]), 1))
     scans = scan_times_us(plcs["cascade"], args.seconds)
     emit("sim_speed_breakdown",
          engine_us=round(us["engine"], 2),
@@ -119,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
          cascade_scan_mean_us=round(statistics.fmean(scans), 2),
          goal_factor=200.0,
          cascade_factor=round(args.seconds / best["cascade"], 1),
+         cascade_median_factor=round(args.seconds / statistics.median(taken["cascade"]), 1),
          goal_met=args.seconds / best["cascade"] >= 200.0)
     for plc in plcs.values():
         plc.close()
