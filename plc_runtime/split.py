@@ -63,6 +63,9 @@ def _die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+_MCL_CURRENT, _MCL_FUTURE = 1, 2  # <sys/mman.h> on Linux
+
+
 def _engine_priority() -> str:
     """Give the scan the CPU first: real-time FIFO scheduling where permitted (root or
     CAP_SYS_NICE, as a PLC runtime is usually run), else a higher nice level, else as is."""
@@ -76,6 +79,19 @@ def _engine_priority() -> str:
         return "nice -10"
     except OSError:
         return "normal (no permission to raise it)"
+
+
+def _lock_memory() -> str:
+    """Keep the engine's pages in RAM (``mlockall``), as real-time runtimes do: a page the
+    kernel reclaimed would stall a scan on a fault. Needs CAP_IPC_LOCK or a large enough
+    RLIMIT_MEMLOCK; without them the engine runs as before."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
+            return "locked in RAM"
+        return f"not locked ({os.strerror(ctypes.get_errno())})"
+    except (OSError, AttributeError) as exc:
+        return f"not locked ({exc})"
 
 
 def _child_setup(level: int, parent: int, on_term: Callable[[], None] | None = None) -> None:
@@ -95,7 +111,7 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
                 ready: MPQueue[Any], start_state: int, level: int, parent: int) -> None:
     terminated = threading.Event()  # SIGTERM (also sent when the supervisor dies): clean stop
     _child_setup(level, parent, terminated.set)
-    log.info("engine process priority: %s", _engine_priority())
+    log.info("engine process priority: %s; memory %s", _engine_priority(), _lock_memory())
     eng = ScanEngine(config, RealClock(), start_state=start_state)
     shm = ShmSnapshots(eng.layout, [t.name for t in config.tasks], name=shm_name)
     inbox = WriteInbox(inbox_path, eng.layout)
