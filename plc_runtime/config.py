@@ -32,15 +32,15 @@ from .config_model import (
     Where,
     with_overrides,
 )
+from .config_report import article, describe
 from .config_schema import SCHEMA
-from .iectypes import TYPE_INFO, IecType, ValueError_, check_value
+from .config_tags import TagRules
 from .io import resolve_driver
 from .params import build_params, suggest
 from .program import resolve_program_class
-from .systags import RESERVED_PREFIXES, system_tag_specs
-from .tagspec import ModbusMap, TagSpec
-from .yamlmarks import Marks, YamlSyntaxError, load_marked
+from .systags import system_tag_specs
 from .yamlmarks import Path as YPath
+from .yamlmarks import YamlSyntaxError, load_marked
 
 __all__ = [
     "ConfigError",
@@ -80,38 +80,9 @@ def loads(text: str, filename: str = "<string>", base_dir: Path | None = None) -
     return _Loader(text, filename, base_dir or Path.cwd()).run()
 
 
-def _fmt_path(path: YPath) -> str:
-    out = ""
-    for part in path:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out or "(top level)"
-
-
-class _Loader:
-    def __init__(self, text: str, filename: str, base_dir: Path) -> None:
-        self.text = text
-        self.file = filename
-        self.base_dir = base_dir
-        self.issues: list[ConfigIssue] = []
-        self.marks = Marks()
-        self.bad: set[YPath] = set()
-
-    # --- reporting ---
-
-    def err(self, path: YPath, message: str, *, key: bool = False, prefix: bool = True) -> None:
-        line, col = self.marks.at(path, key=key)
-        label = f"{_fmt_path(path)}: " if prefix and path else ""
-        self.issues.append(ConfigIssue(self.file, line, col, label + message))
-        self.bad.add(tuple(path))
-
-    def where(self, path: YPath) -> Where:
-        line, col = self.marks.at(path)
-        return (self.file, line, col)
-
-    def is_bad(self, path: YPath) -> bool:
-        """True if an error was reported at, above or below ``path``."""
-        n = len(path)
-        return any(b[:n] == path or path[: len(b)] == b for b in self.bad)
+class _Loader(TagRules):
+    """The passes over one project file (the reporting is ``Reporter``'s, the tag rules
+    ``TagRules``')."""
 
     # --- passes ---
 
@@ -166,7 +137,7 @@ class _Loader:
         if kind == "type":
             want = e.validator_value
             want_s = " or ".join(want) if isinstance(want, list) else want
-            self.err(path, f"must be {_article(want_s)}, not {_describe(inst)}")
+            self.err(path, f"must be {article(want_s)}, not {describe(inst)}")
             return
         if kind == "enum":
             opts = [str(o) for o in e.validator_value]
@@ -395,187 +366,6 @@ class _Loader:
             )
         return out
 
-    def build_tags(self, items: list[Any]) -> list[TagSpec]:
-        out: list[TagSpec] = []
-        seen: dict[str, int] = {}
-        self.tag_where: dict[str, Where] = {}
-        self.tag_paths: dict[str, YPath] = {}
-        for i, d in enumerate(items):
-            path: YPath = ("tags", i)
-            if self.is_bad(path):
-                continue
-            name = d["name"]
-            if name in seen:
-                self.err(
-                    (*path, "name"),
-                    f"duplicate tag name '{name}' (first declared on "
-                    f"line {self.marks.at(('tags', seen[name]))[0]})",
-                )
-                continue
-            seen[name] = i
-            if name.startswith(RESERVED_PREFIXES):
-                self.err(
-                    (*path, "name"),
-                    f"'{name}': the prefixes plc. and task. are "
-                    "reserved for the runtime's own tags",
-                )
-                continue
-            spec = self.build_tag(d, path)
-            if spec is not None:
-                out.append(spec)
-                self.tag_where[name] = self.where(path)
-                self.tag_paths[name] = path
-        return out
-
-    def build_tag(self, d: dict[str, Any], path: YPath) -> TagSpec | None:
-        typ = IecType(d["type"])
-        info = TYPE_INFO[typ]
-        ok = True
-        lo: float | None = None
-        hi: float | None = None
-        if "range" in d:
-            if typ is IecType.BOOL:
-                self.err((*path, "range"), "a BOOL takes no range")
-                ok = False
-            else:
-                bounds = []
-                for j, v in enumerate(d["range"]):
-                    try:
-                        bounds.append(check_value(typ, v))
-                    except ValueError_ as exc:
-                        self.err((*path, "range", j), f"range bound: {exc}")
-                        ok = False
-                if ok:
-                    lo, hi = float(bounds[0]), float(bounds[1])
-                    if lo > hi:
-                        self.err(
-                            (*path, "range"),
-                            f"range low {d['range'][0]} is above high {d['range'][1]}; "
-                            "write [low, high]",
-                        )
-                        ok = False
-        if not ok:
-            return None
-
-        def value(key: str) -> bool | int | float | None:
-            if key not in d:
-                return None
-            try:
-                return check_value(typ, d[key], lo, hi)
-            except ValueError_ as exc:
-                self.err((*path, key), f"{key} value: {exc}")
-                return None
-
-        initial = value("initial")
-        safe = value("safe")
-        if ("initial" in d and initial is None) or ("safe" in d and safe is None):
-            return None
-        if initial is None:  # zero, or the range bound nearest to it
-            zero: bool | int | float = False if typ is IecType.BOOL else 0
-            if lo is not None and hi is not None and not lo <= 0 <= hi:
-                zero = lo if lo > 0 else hi
-                zero = float(zero) if typ.is_float else int(zero)
-            initial = zero
-        mb = None
-        if "modbus" in d:
-            table = d["modbus"]["table"]
-            address = d["modbus"]["address"]
-            mb = ModbusMap(table, address, info.registers if typ is not IecType.BOOL else 1)
-            access = d.get("access", "read")
-            mpath = (*path, "modbus", "table")
-            if typ is IecType.BOOL and table not in ("coil", "discrete_input"):
-                self.err(
-                    mpath, f"a BOOL goes in coil (readwrite) or discrete_input (read), not {table}"
-                )
-            elif typ is not IecType.BOOL and table in ("coil", "discrete_input"):
-                self.err(
-                    mpath,
-                    f"a {typ} needs registers: input_register (read) or "
-                    f"holding_register (readwrite), not {table}",
-                )
-            elif access == "readwrite" and table in ("discrete_input", "input_register"):
-                self.err(
-                    mpath,
-                    f"'{d['name']}' is readwrite but {table} is read-only for "
-                    "Modbus clients; use "
-                    + ("coil" if typ is IecType.BOOL else "holding_register"),
-                )
-            elif access == "read" and table in ("coil", "holding_register"):
-                self.err(
-                    mpath,
-                    f"'{d['name']}' is read-only but {table} is writable by "
-                    "Modbus clients; use "
-                    + ("discrete_input" if typ is IecType.BOOL else "input_register")
-                    + " (or make the tag access: readwrite)",
-                )
-            if mb.last > 65535:
-                self.err(
-                    (*path, "modbus", "address"),
-                    f"{typ} at {address} takes "
-                    f"{mb.count} registers and runs past the last address 65535",
-                )
-        opath = (d.get("opcua") or {}).get("path") or "/".join(d["name"].split("."))
-        return TagSpec(
-            name=d["name"],
-            type=typ,
-            unit=d.get("unit", ""),
-            lo=lo,
-            hi=hi,
-            description=d.get("description", ""),
-            access=d.get("access", "read"),
-            retain=d.get("retain", False),
-            initial=initial,
-            safe=safe,
-            modbus=mb,
-            opcua_path=opath.strip("/"),
-            history=d.get("history", False),
-        )
-
-    def check_modbus_map(self, tags: list[TagSpec], settings: ModbusSettings) -> None:
-        tables: dict[str, list[TagSpec]] = {}
-        for t in tags:
-            if t.modbus is not None:
-                key = t.modbus.table
-                if settings.holding_mirror and key == "input_register":
-                    key = "holding_register"  # the mirror shows input registers there too
-                tables.setdefault(key, []).append(t)
-        for members in tables.values():
-            members.sort(key=lambda t: (t.modbus.address, t.system))  # type: ignore[union-attr]
-            prev: TagSpec | None = None
-            for t in members:
-                m = t.modbus
-                assert m is not None
-                if prev is not None and prev.modbus is not None and m.address <= prev.modbus.last:
-                    pm = prev.modbus
-                    victim, other = (t, prev) if not t.system else (prev, t)
-                    where = self.tag_paths.get(victim.name, ())
-                    mirror = (
-                        " (holding_mirror puts input registers there too)"
-                        if (settings.holding_mirror and pm.table != m.table)
-                        else ""
-                    )
-                    self.err(
-                        (*where, "modbus", "address") if where else ("project",),
-                        f"'{victim.name}' ({victim.modbus.table} "  # type: ignore[union-attr]
-                        f"{victim.modbus.address}-{victim.modbus.last}) "  # type: ignore[union-attr]
-                        f"overlaps '{other.name}' ({other.modbus.table} "  # type: ignore[union-attr]
-                        f"{other.modbus.address}-{other.modbus.last}){mirror}; "  # type: ignore[union-attr]
-                        f"a {t.type} takes {m.count} register(s)",
-                    )
-                if prev is None or m.last > (prev.modbus.last if prev.modbus else -1):
-                    prev = t
-
-    def check_opcua_paths(self, tags: list[TagSpec]) -> None:
-        seen: dict[str, str] = {}
-        for t in tags:
-            if t.opcua_path in seen:
-                where = self.tag_paths.get(t.name, ())
-                self.err(
-                    (*where, "opcua", "path"),
-                    f"OPC UA path '{t.opcua_path}' is already used by '{seen[t.opcua_path]}'",
-                )
-            seen[t.opcua_path] = t.name
-
     def build_instances(
         self, items: list[Any], tag_names: set[str], program_names: set[str]
     ) -> list[InstanceSpec]:
@@ -631,28 +421,3 @@ class _Loader:
         if errors:
             return None
         return IoSpec(name, cls, params, self.where(path))
-
-
-def _article(word: str) -> str:
-    return {
-        "integer": "an integer",
-        "object": "a mapping",
-        "array": "a list",
-        "string": "a string",
-        "number": "a number",
-        "boolean": "true or false",
-    }.get(word, word)
-
-
-def _describe(v: object) -> str:
-    if v is None:
-        return "empty (null)"
-    if isinstance(v, bool):
-        return f"the boolean {str(v).lower()}"
-    if isinstance(v, dict):
-        return "a mapping"
-    if isinstance(v, list):
-        return "a list"
-    if isinstance(v, str):
-        return f"the text '{v}'"
-    return f"{type(v).__name__} {v!r}"
