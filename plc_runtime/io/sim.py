@@ -296,7 +296,9 @@ class SimDriver(IODriver):
         self._raw_q = self._h.get("flow_raw")
         # the true values, through their handles (memoryview stores, cheaper than numpy's)
         roles = ("robot_speed", "pressure_true", "flow_true", "pump_speed_actual", "rate_true")
-        self._extras = [(h, k) for k, role in enumerate(roles) if (h := self._h.get(role))]
+        self._extras = [
+            (h, k) for k, role in enumerate(roles) if (h := self._h.get(role)) is not None
+        ]
         self._controls = [
             (key, h)
             for key in ("fault_pressure", "fault_flow", "clog_nozzle", "clog_pct", "speed_cmd")
