@@ -32,6 +32,7 @@ from asyncua.server.user_managers import UserManager
 
 from ..config import UserSpec
 from .opcua_passwords import PasswordHashError, hash_password, verify_password
+from .opcua_throttle import LoginThrottle
 
 __all__ = [
     "CALL",
@@ -82,11 +83,17 @@ def rights_of(user: User | None) -> frozenset[str]:
 class PlcUserManager(UserManager):
     """Checks logins against the config's users; ``anonymous`` is 'read' or 'off'."""
 
-    def __init__(self, users: Iterable[UserSpec], anonymous: str) -> None:
+    def __init__(
+        self,
+        users: Iterable[UserSpec],
+        anonymous: str,
+        throttle: LoginThrottle | None = None,
+    ) -> None:
         self.users = {u.name: u for u in users}
         self.anonymous = anonymous
         # verifying a made-up hash for unknown names keeps their timing like a real user's
         self._dummy = hash_password("x" * 16)
+        self.throttle = throttle if throttle is not None else LoginThrottle()
 
     def get_user(
         self,
@@ -102,14 +109,35 @@ class PlcUserManager(UserManager):
                 )
             log.warning("OPC UA: anonymous login refused (anonymous: off)")
             return None
+        throttle = self.throttle
+        wait = throttle.locked_for(username)
+        if wait > 0.0:  # refused without spending a password check on it
+            log.warning(
+                "OPC UA: login refused for user '%s': locked for %.0f s more after %d failed "
+                "logins",
+                username,
+                wait,
+                throttle.failures(username),
+            )
+            return None
         spec = self.users.get(username)
         try:
             ok = verify_password(password or "", spec.password_hash if spec else self._dummy)
         except PasswordHashError:
             ok = False
         if spec is None or not ok:
-            log.warning("OPC UA: login refused for user '%s'", username)
+            lock = throttle.failed(username)
+            if lock > 0.0:
+                log.warning(
+                    "OPC UA: login refused for user '%s' (%d failed logins: locked for %.0f s)",
+                    username,
+                    throttle.failures(username),
+                    lock,
+                )
+            else:
+                log.warning("OPC UA: login refused for user '%s'", username)
             return None
+        throttle.succeeded(username)
         log.info("OPC UA: user '%s' logged in (%s)", username, spec.role)
         return PlcUser(
             role=UserRole.User, name=username, plc_role=spec.role, rights=ROLE_RIGHTS[spec.role]

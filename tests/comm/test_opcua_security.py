@@ -88,6 +88,32 @@ def test_secure_login_with_bad_password_is_refused(
     assert err.value.status == "BadUserAccessDenied"
 
 
+def test_repeated_bad_logins_lock_the_user_for_a_while(
+    rs: RunningServer, client: ClientProcess, tmp_path: Path
+) -> None:
+    """Six bad passwords over real secure sessions: the right one is refused until the
+    one-second lock has run out (the throttle's clock is a fake one the test moves)."""
+    assert rs.server.server is not None
+    throttle = rs.server.server.iserver.user_manager.throttle
+    now = [5000.0]
+    real_clock, throttle.clock = throttle.clock, lambda: now[0]
+    throttle.succeeded(OTTO[0])  # no failures left over from the tests before
+    try:
+        for _ in range(6):
+            with pytest.raises(ClientError) as err:
+                client.run("connect", rs.url, OTTO[0], "guess", str(tmp_path / "client"))
+            assert err.value.status == "BadUserAccessDenied"
+        with pytest.raises(ClientError) as err:
+            client.run("connect", rs.url, OTTO[0], OTTO[2], str(tmp_path / "client"))
+        assert err.value.status == "BadUserAccessDenied"
+        now[0] += 1.0
+        client.run("connect", rs.url, OTTO[0], OTTO[2], str(tmp_path / "client"))
+        assert client.run("read", "ns=2;s=t.real_rw")[1] == "Good"
+        assert throttle.failures(OTTO[0]) == 0
+    finally:
+        throttle.clock = real_clock
+
+
 def test_anonymous_may_read_but_not_write(
     rs: RunningServer, client: ClientProcess, tmp_path: Path
 ) -> None:
