@@ -279,6 +279,7 @@ class _Loader(TagRules):
             security=tuple(dict.fromkeys(d.get("security", ["none"]))),
             certificate=path_of("certificate"),
             private_key=path_of("private_key"),
+            trusted_clients=path_of("trusted_clients"),
             anonymous="off" if d.get("anonymous", "read") is False else d.get("anonymous", "read"),
             users=tuple(users),
             history_period_s=d.get("history_period_s", 3600.0),

@@ -93,6 +93,7 @@ class OpcuaSettings:
     security: tuple[str, ...] = ("none",)
     certificate: Path | None = None
     private_key: Path | None = None
+    trusted_clients: Path | None = None  # folder of trusted client certificates
     anonymous: str = "read"
     users: tuple[UserSpec, ...] = ()
     history_period_s: float = 3600.0

@@ -36,7 +36,9 @@ class Reporter:
     def err(self, path: YPath, message: str, *, key: bool = False, prefix: bool = True) -> None:
         line, col = self.marks.at(path, key=key)
         label = f"{_fmt_path(path)}: " if prefix and path else ""
-        self.issues.append(ConfigIssue(self.file, line, col, label + message))
+        issue = ConfigIssue(self.file, line, col, label + message)
+        if issue not in self.issues:  # jsonschema may report one problem in two errors
+            self.issues.append(issue)
         self.bad.add(tuple(path))
 
     def where(self, path: YPath) -> Where:

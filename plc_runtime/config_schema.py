@@ -213,6 +213,10 @@ SCHEMA: dict[str, Any] = {
                                 "PEM/DER certificate (default: made at first start in data_dir)"
                             ),
                             "private_key": _str(),
+                            "trusted_clients": _str(
+                                "folder of trusted client certificates (DER or PEM): when "
+                                "given, a secure session needs a client certificate from it"
+                            ),
                             "anonymous": {
                                 # YAML 1.1 reads a bare `off` as false
                                 "enum": ["read", "off", False],

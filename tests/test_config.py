@@ -171,3 +171,11 @@ def test_config_is_frozen() -> None:
     cfg = loads(BASE)
     with pytest.raises(AttributeError):
         cfg.tasks[0].interval_ms = 5  # type: ignore[misc]
+
+
+def test_each_missing_key_is_reported_once() -> None:
+    # jsonschema reports each missing required key as an error of its own
+    assert errors_of("comm: {}\n") == [
+        (1, 1, "missing required key 'tasks'"),
+        (1, 1, "missing required key 'tags'"),
+    ]

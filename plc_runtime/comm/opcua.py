@@ -35,6 +35,7 @@ from .opcua_publish import Publisher
 from .opcua_security import POLICIES, Credentials, OpcuaSecurityError, load_credentials
 from .opcua_session import PlcInternalServer
 from .opcua_transport import PlcUaServer
+from .opcua_trust import trusted_client_validator
 
 __all__ = ["HISTORY_FILE", "OpcuaServer"]
 
@@ -166,6 +167,23 @@ class OpcuaServer:
         if creds is not None:
             server.iserver.certificate = creds.certificate
             server.iserver.private_key = creds.private_key
+        if st.trusted_clients is not None:
+            validator, count = await trusted_client_validator(st.trusted_clients)
+            server.set_certificate_validator(validator)
+            if all(s == "none" for s in st.security):
+                log.warning(
+                    "OPC UA: trusted_clients is set but only the None endpoint is on, where "
+                    "clients send no certificate; add basic256sha256_sign_encrypt"
+                )
+            elif count == 0:
+                log.warning(
+                    "OPC UA: %s holds no certificate: no client can open a secure session",
+                    st.trusted_clients,
+                )
+            else:
+                log.info(
+                    "OPC UA: %d trusted client certificate(s) in %s", count, st.trusted_clients
+                )
         if st.users and all(s == "none" for s in st.security):
             log.warning(
                 "OPC UA: only the None endpoint is on, so user passwords %s; add "
