@@ -150,8 +150,11 @@ class ScanEngine:
                     continue
                 programs.append(prog)
                 written.update(binder.written)
-            self.tasks.append(self._task_run(tspec, programs, written))
-            self.tasks[-1].state = self.plc_state
+            run = self._task_run(tspec, programs, written)
+            run.state = self.plc_state
+            if run.state != STATE_RUN:  # starting in STOP: outputs safe from the first image
+                self._apply_safe(run)
+            self.tasks.append(run)
         try:
             self.driver.bind(self.image)
         except (LookupError, TypeError, ValueError) as exc:

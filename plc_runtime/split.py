@@ -13,7 +13,9 @@ makes a thread no better than sharing the event loop; see LIBRARY_NOTES.md):
 * the **supervisor** (the process you started) starts both, restarts a comm process that
   died while the scan keeps running, and if the engine process dies, publishes a FAULT
   snapshot (outputs at their safe values, ``plc.state`` = 2) so clients see it, then
-  restarts the engine in STOP: an operator returns it to RUN with ``plc.cmd_run``.
+  restarts the engine in STOP: an operator returns it to RUN with ``plc.cmd_run``. An
+  engine that publishes no scan for ``hang_limit_s`` (a program stuck in an endless loop,
+  which no in-process watchdog can interrupt) is killed and handled the same way.
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ def _die_with_parent(parent: int) -> None:
 
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2  # <sys/mman.h> on Linux
+HANG_MARGIN_S = 2.0  # see SplitRuntime.hang_limit_s
 
 
 def _engine_priority() -> str:
@@ -227,6 +230,17 @@ class SplitRuntime:
         self.stop_event = threading.Event()
         self.engine_restarts = 0
         self.comm_restarts = 0
+        self.engine_hangs = 0
+        self._seen_seq = -1  # the snapshot sequence last seen changing, and when
+        self._seen_at = 0.0
+        # no new scan for this long means the engine is stuck (a program in an endless
+        # loop, which the in-engine watchdog cannot interrupt): the longest a cycle may take,
+        # the gap to the next one, and a margin for a stalled machine
+        self.hang_limit_s = (
+            max((t.watchdog_ms for t in config.tasks), default=0.0) / 1000.0
+            + min((t.interval_ms for t in config.tasks), default=0.0) / 1000.0
+            + HANG_MARGIN_S
+        )
         self.engine_proc: BaseProcess | None = None
         self.comm_proc: BaseProcess | None = None
         self.ready_at: float | None = None
@@ -309,11 +323,35 @@ class SplitRuntime:
         finally:
             self._shutdown()
 
+    def _engine_hung(self) -> bool:
+        """True when the engine published no scan for ``hang_limit_s`` (checked twice, a
+        moment apart, so that a supervisor waking from a stall of its own does not judge
+        before the engine has had the CPU)."""
+        seq, now = self.shm.seq, time.monotonic()
+        if seq != self._seen_seq:
+            self._seen_seq, self._seen_at = seq, now
+            return False
+        if now - self._seen_at < self.hang_limit_s:
+            return False
+        time.sleep(0.2)
+        return self.shm.seq == seq
+
+    def _watch_from_now(self) -> None:
+        self._seen_seq, self._seen_at = self.shm.seq, time.monotonic()
+
     def _supervise(self, t0: float, duration_s: float | None) -> None:
+        self._watch_from_now()
         while not self.stop_event.wait(0.05):
             if duration_s is not None and time.monotonic() - t0 >= duration_s:
                 return
             eng = self.engine_proc
+            if eng is not None and eng.is_alive() and self._engine_hung():
+                log.error("engine process %s published no scan for %.1f s (a program stuck "
+                          "in a loop the watchdog cannot interrupt?): killing it",
+                          eng.pid, time.monotonic() - self._seen_at)
+                self.engine_hangs += 1
+                eng.kill()
+                eng.join(5)
             if eng is not None and not eng.is_alive():
                 log.error("engine process %s died (exit code %s): outputs to safe values, "
                           "FAULT shown to clients; restarting it in STOP", eng.pid, eng.exitcode)
@@ -323,6 +361,7 @@ class SplitRuntime:
                     return
                 self.engine_proc = self._start_engine(STATE_STOP)
                 self._wait_ready({"engine"})
+                self._watch_from_now()
             comm = self.comm_proc
             if comm is not None and not comm.is_alive():
                 log.error("comm process %s died (exit code %s); restarting it, the scan goes on",
@@ -350,8 +389,8 @@ class SplitRuntime:
                 self.shm.unlink()
         if hasattr(self, "_tmp"):
             shutil.rmtree(self._tmp, ignore_errors=True)
-        log.info("stopped (engine restarts %d, comm restarts %d)", self.engine_restarts,
-                 self.comm_restarts)
+        log.info("stopped (engine restarts %d, of them %d after a hang; comm restarts %d)",
+                 self.engine_restarts, self.engine_hangs, self.comm_restarts)
 
     def stop(self) -> None:
         self.stop_event.set()

@@ -253,3 +253,19 @@ tags:
     assert snap["task.main.state"] == STATE_FAULT
     assert eng.task("main").fault_reason == "non-finite output value in t.x, t.y"
     assert (snap["t.x"], snap["t.y"]) == (0.0, 0.0)
+
+
+def test_an_engine_started_in_stop_shows_safe_outputs_from_its_first_image() -> None:
+    """(The supervisor restarts a dead engine in STOP: clients must never see the outputs'
+    initial values as if the program had written them.)"""
+    eng = ScanEngine(fault_config(), VirtualClock(), retain=False, start_state=STATE_STOP)
+    first = eng.snapshot()
+    assert (first["t.out"], first["t.lamp"]) == (-1.0, False)  # declared safe values
+    eng.run_for(0.05)
+    snap = eng.snapshot()
+    assert snap["plc.state"] == STATE_STOP and snap["n"] == 0  # no program ran
+    assert (snap["t.out"], snap["t.lamp"]) == (-1.0, False)
+    eng.submit({"plc.cmd_run": True})
+    eng.run_for(0.05)
+    snap = eng.snapshot()
+    assert snap["plc.state"] == STATE_RUN and (snap["t.out"], snap["t.lamp"]) == (42.0, True)

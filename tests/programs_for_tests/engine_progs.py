@@ -76,6 +76,9 @@ class Faulty(Program):
             end = time.perf_counter() + 0.2
             while time.perf_counter() < end:
                 pass
+        if mode == 4:  # stuck for good (only the split runtime's supervisor gets out of it)
+            while True:
+                pass
 
 
 class Echo(Program):

@@ -4,12 +4,14 @@ brings it back."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import pytest
 
 from plc_runtime.config import load
-from plc_runtime.systags import STATE_FAULT, STATE_RUN
+from plc_runtime.split import HANG_MARGIN_S
+from plc_runtime.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from plc_runtime.tagclient import TagClient
 from tests.runtime.support import RunningRuntime, wait_for
 
@@ -56,5 +58,37 @@ def test_fault_safe_outputs_servers_answer_command_recovers(tmp_path: Path, mode
             assert c.read(["task.main.fault", "task.main.watchdog"]) == {
                 "task.main.fault": False, "task.main.watchdog": False}
         assert ("FAULT" in rt.log()) and ("boom" in rt.log() if mode == 1 else True)
+    finally:
+        assert rt.stop() == 0
+
+
+def test_a_program_stuck_in_a_loop_is_killed_and_the_engine_restarts_in_stop(
+    tmp_path: Path,
+) -> None:
+    """The in-engine watchdog cannot interrupt an endless loop; the supervisor sees no new
+    scan for watchdog + interval + margin, kills the engine process, shows FAULT with safe
+    outputs, and restarts the engine in STOP; plc.cmd_run brings it back."""
+    project = tmp_path / "p.yaml"
+    project.write_text(PROJECT.replace("range: [0, 3]", "range: [0, 4]"))
+    cfg = load(project)
+    limit = 0.050 + 0.010 + HANG_MARGIN_S  # watchdog_ms 50, interval_ms 10
+    rt = RunningRuntime(project, tmp_path / "data")
+    try:
+        rt.wait_ready()
+        with TagClient(cfg, port=rt.port) as c:
+            wait_for(lambda: c.read(["t.out"])["t.out"] == 42.0, 10, "the program running")
+            t0 = time.monotonic()
+            c.write({"t.fail": 4})
+            wait_for(lambda: c.read(["plc.state"])["plc.state"] == STATE_FAULT, 15, "FAULT")
+            assert time.monotonic() - t0 >= limit - 0.1  # not before the limit
+            assert c.read(["t.out", "t.lamp", "plc.fault"]) == {
+                "t.out": -1.0, "t.lamp": False, "plc.fault": True}
+            wait_for(lambda: c.read(["plc.state"])["plc.state"] == STATE_STOP, 15,
+                     "the engine restarted in STOP")
+            assert c.read(["t.fail", "t.out"]) == {"t.fail": 0, "t.out": -1.0}
+            c.write({"plc.cmd_run": True})
+            wait_for(lambda: c.read(["plc.state"])["plc.state"] == STATE_RUN, 10, "RUN")
+            wait_for(lambda: c.read(["t.out"])["t.out"] == 42.0, 5, "outputs back")
+        assert "published no scan" in rt.log()
     finally:
         assert rt.stop() == 0
