@@ -148,13 +148,12 @@ def build_cache(aspace: Any, folder: Path) -> bool:
             if _verify(folder) is not None:
                 shutil.rmtree(folder, ignore_errors=True)
                 os.rename(tmp, folder)
-        tmp = None if not tmp.exists() else tmp
         return True
     except OSError as exc:
         log.warning("OPC UA address space cache not written to %s: %s", folder, exc)
         return False
     finally:
-        if tmp is not None:
+        if tmp is not None:  # gone after a rename; left over when another cache won
             shutil.rmtree(tmp, ignore_errors=True)
 
 

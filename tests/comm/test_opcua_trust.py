@@ -13,13 +13,12 @@ import pytest
 from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from cryptography.x509.oid import ExtendedKeyUsageOID
 
-from plc_runtime.comm.opcua import OpcuaServer
 from plc_runtime.comm.opcua_security import OpcuaSecurityError
 from plc_runtime.config import loads
-from plc_runtime.engine import ScanEngine
 from tests.comm.opcua_client_worker import ClientError, ClientProcess
 from tests.comm.opcua_support import RunningServer, running
 from tests.comm.test_opcua_security import OTTO, secure_project
+from tests.comm.test_opcua_security import _start as _start_server
 
 CLIENT_URI = "urn:plc-runtime:test-client"  # what the client worker announces
 
@@ -96,17 +95,8 @@ def test_none_endpoint_sessions_carry_no_certificate_and_still_work(
     client.run("disconnect")
 
 
-def _start(cfg_trust: Path, base: Path) -> None:
-    cfg = secure_project(base, trusted_clients=cfg_trust)
-    server = OpcuaServer(cfg, ScanEngine(cfg, retain=False))
-
-    async def go() -> None:
-        try:
-            await server.start()
-        finally:
-            await server.stop()
-
-    asyncio.run(go())
+def _start(trust: Path, base: Path) -> None:
+    _start_server(secure_project(base, trusted_clients=trust))
 
 
 def test_a_missing_trust_folder_stops_the_start(tmp_path: Path) -> None:
