@@ -124,6 +124,7 @@ class ScanEngine:
         self._t0_ns = 0
         self._last_latch_ns: int | None = None
         self._started = False
+        self._restored = False
         self._bind()
 
     # --- building ---
@@ -237,12 +238,22 @@ class ScanEngine:
         self._t0_ns = self.clock.now_ns()
         for run in self.tasks:
             run.next_ns = self._t0_ns
-        self._restore_retain()
-        for run in self.tasks:
-            self._write_task_state(run)
+        self.restore()
         self._latest = self.image.freeze(cycle=0, t_s=0.0, wall_time=self.clock.wall_time())
         for publish in self.publishers:
             publish(self._latest)
+
+    def restore(self) -> None:
+        """Put the retained values (and the task states) into the image, once; ``start``
+        does it if it was not done before. A process that publishes the image before its
+        first deadline calls this first, so that no client ever reads the initial values of
+        retained tags in place of the restored ones."""
+        if self._restored:
+            return
+        self._restored = True
+        self._restore_retain()
+        for run in self.tasks:
+            self._write_task_state(run)
 
     def close(self) -> None:
         """Clean stop: outputs to safe values, final retain commit, driver closed."""

@@ -125,6 +125,7 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
     samples = array.array("d")
     first = eng.tasks[0] if eng.tasks else None
     try:
+        eng.restore()  # retained values in the image before anyone can read it
         shm.publish(eng.snapshot())
         ready.put(("engine", os.getpid(), []))
         # what exists now (modules, config, the image) lives as long as the process: keep it

@@ -114,6 +114,26 @@ def test_engine_restores_and_flushes_at_stop(tmp_path: Path) -> None:
     assert vals["volatile"] == 0  # not retained: back to its initial value
 
 
+def test_restored_values_are_in_the_first_snapshot_before_the_first_scan(
+    tmp_path: Path,
+) -> None:
+    """The split runtime publishes the image before its first deadline: ``restore()`` puts
+    the retained values there first, and ``start()`` does not restore them a second time."""
+    cfg = with_overrides(loads(PROJECT), data_dir=tmp_path)
+    eng = ScanEngine(cfg, VirtualClock())
+    eng.submit({"r.sp": 7.25})
+    eng.run_for(0.1)
+    eng.close()
+    eng2 = ScanEngine(cfg, VirtualClock())
+    assert eng2.snapshot()["r.sp"] == 1.0  # the declared initial value: nothing read yet
+    eng2.restore()
+    assert eng2.snapshot()["r.sp"] == 7.25
+    eng2.image.set("r.sp", 3.0)  # as if a write had been latched meanwhile
+    eng2.start()
+    assert eng2.snapshot()["r.sp"] == 3.0  # not overwritten by a second restore
+    eng2.close()
+
+
 def _read_until(proc: subprocess.Popen[str], prefix: str, timeout: float = 20.0) -> str:
     assert proc.stdout is not None
     end = time.monotonic() + timeout

@@ -98,3 +98,25 @@ def alive(pid: int) -> bool:
             return f.read().split()[2] != "Z"
     except FileNotFoundError:
         return False
+
+
+def group_members(pgid: int) -> list[int]:
+    """Live (not zombie) processes of process group ``pgid``, from /proc."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            # the fields after the command name, which is in parentheses and may hold spaces
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError, IndexError):
+            continue
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            out.append(int(entry.name))
+    return out
+
+
+def wait_group_gone(pgid: int, timeout: float = 20.0) -> None:
+    """Wait until every process of the group has died: a SIGKILLed engine finishes the system
+    call it is in (a retain file's rename, say) before it goes, after its parent is reaped."""
+    wait_for(lambda: not group_members(pgid), timeout, f"process group {pgid} gone")

@@ -16,7 +16,7 @@ import pytest
 from plc_runtime.config import load
 from plc_runtime.retain import Generation, RetainStore
 from plc_runtime.tagclient import TagClient
-from tests.runtime.support import REPO, RunningRuntime, project_without_opcua
+from tests.runtime.support import REPO, RunningRuntime, project_without_opcua, wait_group_gone
 
 pytestmark = pytest.mark.slow
 RETAINED = ("spray.flow_sp", "spray.rate_sp", "spray.enable")
@@ -58,6 +58,7 @@ def test_sigkill_at_random_moments(tmp_path: Path) -> None:
             kills += 1
         finally:
             rt.stop(signal.SIGKILL)
+            wait_group_gone(rt.proc.pid)  # no retain write may land after the reading below
         store = RetainStore(data)
         for f in store.files:  # no corrupt file, ever
             if f.exists():
