@@ -17,7 +17,7 @@ RUN pip install -e ".[test]"
 
 USER 10001:10001
 # asyncua's standard address space, cached now so that every start is a fast one
-RUN python -m plc_runtime.comm.opcua_aspace
+RUN python -m plc_runtime.comm.opcua.aspace
 EXPOSE 5020 4840
 
 # asks the running runtime over loopback (Modbus): RUN state and the scan advancing

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from plc_runtime.image.tags import FloatHandle
 from plc_runtime.program import Program, ScanContext, TagBinder
-from plc_runtime.tags import FloatHandle
 
 
 class Pattern(Program):

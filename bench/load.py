@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from plc_runtime.config import load
-from plc_runtime.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.project.loader import load
 
 from .common import emit, machine, pct
 from .load_clients import bare_loop, modbus_poller, opcua_monitor

@@ -9,7 +9,7 @@ Run from the repository root::
 Each side runs in its own process with nothing else in it:
 
 * **runtime**: the default project (PI flow loop on the stub plant, 10 ms task) plus 125
-  holding registers of mixed types, run by ``plc_runtime.runtime.Runtime`` on the real
+  holding registers of mixed types, run by ``plc_runtime.runner.runtime.Runtime`` on the real
   clock, its Modbus server in the comm thread, every read answered from the latest
   snapshot through the gate and the datastore hook;
 * **bare**: a plain ``pymodbus`` ``ModbusTcpServer`` over a ``SimDevice`` with 125 holding
@@ -85,10 +85,10 @@ def bench_project(folder: Path) -> Path:
 
 def serve_runtime(config: str, switch_interval: float | None) -> None:
     """Child: run the project; report lateness per phase named on stdin ('phase X', 'end')."""
-    from plc_runtime.clock import RealClock
-    from plc_runtime.comm.modbus import ModbusServer
-    from plc_runtime.config import load
-    from plc_runtime.runtime import Runtime
+    from plc_runtime.comm.modbus.server import ModbusServer
+    from plc_runtime.project.loader import load
+    from plc_runtime.runner.runtime import Runtime
+    from plc_runtime.scan.clock import RealClock
 
     if switch_interval:
         sys.setswitchinterval(switch_interval)

@@ -32,12 +32,12 @@ from typing import Any
 
 from asyncua import Client, ua
 
-from plc_runtime.clock import RealClock, VirtualClock
-from plc_runtime.comm.opcua import OpcuaServer
-from plc_runtime.config import PlcConfig, loads, with_overrides
-from plc_runtime.engine import ScanEngine
+from plc_runtime.comm.opcua.server import OpcuaServer
 from plc_runtime.program import FloatHandle, Program, ScanContext, TagBinder
-from plc_runtime.runtime import CommThread
+from plc_runtime.project.loader import PlcConfig, loads, with_overrides
+from plc_runtime.runner.runtime import CommThread
+from plc_runtime.scan.clock import RealClock, VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 
 class Churn(Program):

@@ -17,9 +17,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from plc_runtime.clock import RealClock, VirtualClock
-from plc_runtime.config import PlcConfig, load, with_overrides
-from plc_runtime.engine import ScanEngine
+from plc_runtime.project.loader import PlcConfig, load, with_overrides
+from plc_runtime.scan.clock import RealClock, VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 from .common import bare_sleep_loop, emit, machine, pct
 

@@ -29,8 +29,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from bench.common import emit, machine
-from plc_runtime.config import PlcConfig, load
 from plc_runtime.program import Program, ScanContext, TagBinder
+from plc_runtime.project.loader import PlcConfig, load
 from plc_runtime.testing import PlcHarness
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -25,7 +25,7 @@ from typing import Any
 
 import psutil
 
-from plc_runtime.config import load
+from plc_runtime.project.loader import load
 
 from .common import emit, machine
 from .load import free_port, wait_listening

@@ -4,7 +4,7 @@ accepting connections, against a bare asyncua + pymodbus server process started 
     python -m bench.startup [--runs 5]
 
 Goal: <= 3 s. The runtime reads asyncua's standard address space from its cache
-(plc_runtime/comm/opcua_aspace.py); the first start on a machine builds that cache and is
+(plc_runtime/comm/opcua/aspace.py); the first start on a machine builds that cache and is
 reported on its own (``first_start_s``), in a cache folder of this benchmark's own.
 """
 

@@ -20,8 +20,8 @@ from dataclasses import replace
 
 from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDOutputs
 from plc_runtime.blocks.pid_compact import PIDCompact, PIDOutputs, PIDParamError
+from plc_runtime.image.tags import FloatHandle
 from plc_runtime.program import TagBinder
-from plc_runtime.tags import FloatHandle
 
 __all__ = ["FuzzyPins", "PIDCompactPins"]
 

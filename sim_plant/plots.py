@@ -1,7 +1,7 @@
 """Plots of simulation runs (matplotlib, the ``plot`` extra): computing and showing apart.
 
 Each function takes recorded columns (``t`` and signals as numpy arrays, the way
-``plc_runtime.report_run.ScenarioRun.columns()`` gives them) and writes a PNG. No engine,
+``plc_runtime.reports.scenario.ScenarioRun.columns()`` gives them) and writes a PNG. No engine,
 no clock: only drawing.
 """
 

@@ -2,7 +2,7 @@
 
 A scenario is a run on the virtual clock from rest: which project (``default``: the spray
 project; ``paper``: the paper's reference loop, ``programs/paper.yaml``), how long, what
-happens when (events), what is measured, and the goals. ``plc_runtime.report_run`` runs
+happens when (events), what is measured, and the goals. ``plc_runtime.reports.scenario`` runs
 them; ``plc-runtime simulate --list`` lists them.
 
 Keys of a scenario:

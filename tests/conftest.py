@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.comm.opcua_aspace import CACHE_ENV
+from plc_runtime.comm.opcua.aspace import CACHE_ENV
 
 REPO = Path(__file__).resolve().parent.parent
 _CACHE_ROOT: str | None = None

@@ -11,9 +11,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from plc_runtime.clock import RealClock
-from plc_runtime.config import load, with_overrides
-from plc_runtime.engine import ScanEngine
+from plc_runtime.project.loader import load, with_overrides
+from plc_runtime.scan.clock import RealClock
+from plc_runtime.scan.engine import ScanEngine
 
 NAMES = ("r.n", "r.half", "r.odd")
 

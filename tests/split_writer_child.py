@@ -8,10 +8,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from plc_runtime.iectypes import IecType
-from plc_runtime.shm import ShmSnapshots
-from plc_runtime.tags import Layout, ProcessImage
-from plc_runtime.tagspec import TagSpec
+from plc_runtime.image.iectypes import IecType
+from plc_runtime.image.tags import Layout, ProcessImage
+from plc_runtime.image.tagspec import TagSpec
+from plc_runtime.runner.shm import ShmSnapshots
 
 SPECS = [TagSpec(f"r{i}", IecType.REAL) for i in range(64)] + [
     TagSpec(f"l{i}", IecType.LREAL) for i in range(16)] + [TagSpec("n", IecType.UDINT)]

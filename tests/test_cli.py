@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from plc_runtime.cli import main
-from plc_runtime.config import load
+from plc_runtime.project.loader import load
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = str(REPO / "hmi_tags.yaml")
@@ -129,7 +129,7 @@ def test_sigterm_stops_cleanly_and_flushes_retain(tmp_path: Path) -> None:
     import signal
     import time
 
-    from plc_runtime.retain import RetainStore
+    from plc_runtime.scan.retain import RetainStore
 
     proc = subprocess.Popen(
         [sys.executable, "-m", "plc_runtime.cli", "run", "--config", DEFAULT,

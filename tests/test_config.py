@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.config import ConfigError, load, loads
-from plc_runtime.iectypes import IecType
+from plc_runtime.image.iectypes import IecType
+from plc_runtime.project.loader import ConfigError, load, loads
 
 REPO = Path(__file__).resolve().parent.parent
 

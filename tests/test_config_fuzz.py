@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from plc_runtime.cli import main
-from plc_runtime.config import ConfigError, loads
+from plc_runtime.project.loader import ConfigError, loads
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = (REPO / "hmi_tags.yaml").read_text()

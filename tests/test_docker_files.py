@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from plc_runtime.cli import build_parser
-from plc_runtime.config import load
+from plc_runtime.project.loader import load
 
 REPO = Path(__file__).resolve().parent.parent
 DOCKERFILE = (REPO / "Dockerfile").read_text()
@@ -93,6 +93,6 @@ def test_dockerfile_python_modules_exist() -> None:
     import importlib.util
 
     modules = [m.group(1) for r in instructions("RUN") for m in re.finditer(r"python -m (\S+)", r)]
-    assert "plc_runtime.comm.opcua_aspace" in modules  # the address-space cache is prebuilt
+    assert "plc_runtime.comm.opcua.aspace" in modules  # the address-space cache is prebuilt
     for mod in modules:
         assert importlib.util.find_spec(mod) is not None, mod

@@ -7,10 +7,10 @@ import math
 
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import PlcConfig, loads
-from plc_runtime.engine import ScanEngine
-from plc_runtime.systags import STATE_FAULT, STATE_RUN, STATE_STOP
+from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
+from plc_runtime.project.loader import PlcConfig, loads
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 from tests.programs_for_tests import engine_progs
 
 PROGS = "tests.programs_for_tests.engine_progs"

@@ -3,7 +3,13 @@ import math
 import numpy as np
 import pytest
 
-from plc_runtime.iectypes import IecType, ValueError_, check_value, format_time, parse_time_literal
+from plc_runtime.image.iectypes import (
+    IecType,
+    ValueError_,
+    check_value,
+    format_time,
+    parse_time_literal,
+)
 
 
 @pytest.mark.parametrize(

@@ -5,8 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from plc_runtime.config import load
-from plc_runtime.tagtable import to_markdown
+from plc_runtime.image.tagtable import to_markdown
+from plc_runtime.project.loader import load
 
 REPO = Path(__file__).resolve().parent.parent
 README = (REPO / "README.md").read_text()

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import load, loads, with_overrides
-from plc_runtime.engine import ScanEngine
-from plc_runtime.iectypes import IecType
-from plc_runtime.retain import Generation, RetainStore, restore_values
-from plc_runtime.tagspec import TagSpec
+from plc_runtime.image.iectypes import IecType
+from plc_runtime.image.tagspec import TagSpec
+from plc_runtime.project.loader import load, loads, with_overrides
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
+from plc_runtime.scan.retain import Generation, RetainStore, restore_values
 
 HERE = Path(__file__).resolve().parent
 PROJECT = """

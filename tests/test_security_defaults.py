@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.config import ConfigError, load, loads
+from plc_runtime.project.loader import ConfigError, load, loads
 from tests.runtime.support import RunningRuntime, project_without_opcua
 
 REPO = Path(__file__).resolve().parent.parent

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.iectypes import IecType
-from plc_runtime.shm import ShmSnapshots
-from plc_runtime.tags import Layout
-from plc_runtime.tagspec import TagSpec
-from plc_runtime.writebus import WriteInbox, WriteOutbox
+from plc_runtime.image.iectypes import IecType
+from plc_runtime.image.tags import Layout
+from plc_runtime.image.tagspec import TagSpec
+from plc_runtime.runner.shm import ShmSnapshots
+from plc_runtime.runner.writebus import WriteInbox, WriteOutbox
 from tests.split_writer_child import SPECS
 
 HERE = Path(__file__).resolve().parent
@@ -58,7 +58,7 @@ def test_cached_while_unchanged() -> None:
     layout = Layout([TagSpec("x", IecType.INT)])
     shm = ShmSnapshots(layout, [], create=True)
     try:
-        from plc_runtime.tags import ProcessImage
+        from plc_runtime.image.tags import ProcessImage
         img = ProcessImage(layout)
         img.set("x", 5)
         shm.publish(img.freeze(cycle=1))

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.config import load, with_overrides
-from plc_runtime.shm import ShmSnapshots
-from plc_runtime.split import SplitRuntime
-from plc_runtime.systags import STATE_FAULT, STATE_RUN, STATE_STOP
-from plc_runtime.tags import Snapshot
-from plc_runtime.writebus import WriteOutbox
+from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
+from plc_runtime.image.tags import Snapshot
+from plc_runtime.project.loader import load, with_overrides
+from plc_runtime.runner.shm import ShmSnapshots
+from plc_runtime.runner.split import SplitRuntime
+from plc_runtime.runner.writebus import WriteOutbox
 
 REPO = Path(__file__).resolve().parent.parent
 

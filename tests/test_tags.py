@@ -10,12 +10,12 @@ from multiprocessing import shared_memory
 import numpy as np
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import loads
-from plc_runtime.engine import ScanEngine
-from plc_runtime.iectypes import IecType
-from plc_runtime.tags import Layout, ProcessImage, WriteRejected, validate_writes
-from plc_runtime.tagspec import TagSpec
+from plc_runtime.image.iectypes import IecType
+from plc_runtime.image.tags import Layout, ProcessImage, WriteRejected, validate_writes
+from plc_runtime.image.tagspec import TagSpec
+from plc_runtime.project.loader import loads
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 PROGS = "tests.programs_for_tests.engine_progs"
 

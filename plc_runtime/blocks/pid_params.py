@@ -2,7 +2,7 @@
 
 ``PIDCompactParams`` is the block's configuration (what TIA Portal keeps in the
 technology object: ``Config.*``, ``Retain.CtrlParams.*``, the error reaction); it is
-frozen and built from project-file data by ``plc_runtime.params.build_params``, so a
+frozen and built from project-file data by ``plc_runtime.program.params.build_params``, so a
 program can embed it in its own ``Params``::
 
     programs:

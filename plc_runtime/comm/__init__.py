@@ -8,6 +8,11 @@ process, a shared-memory gateway with the same methods stands in for it.
 
 A comm server is a class ``Server(config, gateway)`` with ``async start()`` (returns once it
 listens; raises on failure) and ``async stop()``, registered in ``SERVERS``.
+
+Layout: one sub-package per protocol (``modbus/``, ``opcua/``); what every door shares lives
+here in ``comm/`` itself (``passwords``: login hashes, ``throttle``: failed-login
+throttling), so a new door reuses it instead of copying it. Rule: comm imports the image and
+the project floors, never the scan core or the runners: the gateway is its only way in.
 """
 
 from __future__ import annotations
@@ -16,8 +21,8 @@ import importlib
 from collections.abc import Iterable, Mapping
 from typing import Protocol
 
-from ..config import PlcConfig
-from ..tags import Layout, Snapshot, WriteTicket
+from ..image.tags import Layout, Snapshot, WriteTicket
+from ..project.loader import PlcConfig
 
 
 class Gateway(Protocol):
@@ -46,8 +51,8 @@ class CommServer(Protocol):
 
 # config section -> "module:Class"
 SERVERS: dict[str, str] = {
-    "modbus": "plc_runtime.comm.modbus:ModbusServer",
-    "opcua": "plc_runtime.comm.opcua:OpcuaServer",
+    "modbus": "plc_runtime.comm.modbus.server:ModbusServer",
+    "opcua": "plc_runtime.comm.opcua.server:OpcuaServer",
 }
 
 

@@ -7,8 +7,8 @@ import sys
 import time
 from typing import Any
 
-from ..systags import STATE_NAMES, STATE_RUN
-from ..tagclient import TagClient, TagClientError, parse_assignment
+from ..comm.modbus.tagclient import TagClient, TagClientError, parse_assignment
+from ..image.systags import STATE_NAMES, STATE_RUN
 from .core import add_config_arg, load_or_report
 
 

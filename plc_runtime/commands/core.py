@@ -9,9 +9,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..config import ConfigError, PlcConfig, load, with_overrides
-from ..config_schema import SCHEMA
-from ..tagtable import to_csv, to_markdown, to_table
+from ..image.tagtable import to_csv, to_markdown, to_table
+from ..project.loader import ConfigError, PlcConfig, load, with_overrides
+from ..project.schema import SCHEMA
 
 log = logging.getLogger("plc_runtime.cli")
 DEFAULT_CONFIG = "hmi_tags.yaml"
@@ -88,8 +88,8 @@ def register(sub: Any) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from ..clock import Clock, RealClock, VirtualClock
-    from ..runtime import Runtime, ScaledClock
+    from ..runner.runtime import Runtime, ScaledClock
+    from ..scan.clock import Clock, RealClock, VirtualClock
 
     cfg = load_or_report(args.config)
     if cfg is None:
@@ -124,7 +124,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 2
     try:
         if split:
-            from ..split import SplitRuntime
+            from ..runner.split import SplitRuntime
 
             SplitRuntime(cfg).run(args.duration)
         else:
@@ -136,7 +136,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from ..engine import ScanEngine
+    from ..scan.engine import ScanEngine
 
     cfg = load_or_report(args.config)
     if cfg is None:

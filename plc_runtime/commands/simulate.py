@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..config import ConfigError
+from ..project.loader import ConfigError
 
 UNITS = {"overshoot_pct": "%", "overshoot_paper_pct": "%", "peak_time_s": "s",
          "rise_time_s": "s", "settling_time_s": "s", "recovery_s": "s", "recovery_max_s": "s",
@@ -72,7 +72,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     from sim_plant.scenarios import ScenarioError, load_scenarios
 
-    from ..report_run import run_scenario
+    from ..reports.scenario import run_scenario
 
     _quiet(args)
     out = Console()
@@ -133,7 +133,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def _plot(run: Any, path: str) -> None:
     from sim_plant.plots import plot_paper
 
-    from ..report_paper import WINDOWS, _plot_spray
+    from ..reports.paper import WINDOWS, _plot_spray
 
     sc = run.scenario
     if sc.project == "paper":
@@ -146,7 +146,7 @@ def _plot(run: Any, path: str) -> None:
 def cmd_report(args: argparse.Namespace) -> int:
     from sim_plant.scenarios import ScenarioError
 
-    from ..report_paper import paper_report
+    from ..reports.paper import paper_report
 
     _quiet(args)
     try:

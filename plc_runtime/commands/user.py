@@ -20,9 +20,9 @@ from typing import Any
 
 import yaml
 
-from ..comm.opcua_passwords import MIN_PASSWORD_LENGTH, SCHEMES, hash_password
-from ..config import ConfigError, loads
-from ..config_schema import IDENT_PATTERN, ROLES
+from ..comm.passwords import MIN_PASSWORD_LENGTH, SCHEMES, hash_password
+from ..project.loader import ConfigError, loads
+from ..project.schema import IDENT_PATTERN, ROLES
 from .core import add_config_arg
 
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 import importlib
 from typing import Any, ClassVar
 
-from ..program import NoParams
-from ..tags import ProcessImage
+from ..image.tags import ProcessImage
+from ..program.api import NoParams
 
 
 class IODriver:

@@ -81,8 +81,8 @@ from sim_plant.spray import (
     steady_state,
 )
 
-from ..iectypes import IecType
-from ..tags import BoolHandle, FloatHandle, Handle, ProcessImage
+from ..image.iectypes import IecType
+from ..image.tags import BoolHandle, FloatHandle, Handle, ProcessImage
 from . import IODriver
 
 log = logging.getLogger("plc_runtime.io.sim")

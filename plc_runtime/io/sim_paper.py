@@ -15,7 +15,7 @@ from typing import Any
 
 from sim_plant.reference import PaperPlant, PaperPlantParams
 
-from ..tags import Handle, ProcessImage
+from ..image.tags import Handle, ProcessImage
 from . import IODriver
 
 __all__ = ["PaperPlantDriver"]

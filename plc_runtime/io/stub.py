@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..tags import FloatHandle, ProcessImage
+from ..image.tags import FloatHandle, ProcessImage
 from . import IODriver
 
 

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..clock import VirtualClock
-from ..config import PlcConfig, load, with_overrides
-from ..engine import ScanEngine
+from ..image.tags import Snapshot, WriteTicket
 from ..io import IODriver, resolve_driver
-from ..tags import Snapshot, WriteTicket
+from ..project.loader import PlcConfig, load, with_overrides
+from ..scan.clock import VirtualClock
+from ..scan.engine import ScanEngine
 
 __all__ = ["PlcHarness"]
 

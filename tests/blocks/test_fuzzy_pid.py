@@ -17,7 +17,7 @@ from plc_runtime.blocks.fuzzy_pid import (
     infer,
 )
 from plc_runtime.blocks.fuzzy_rules import CLASSIC_RULES, PAPER_RULES
-from plc_runtime.params import build_params
+from plc_runtime.program.params import build_params
 
 WIDE = {"output_upper": 1e9, "output_lower": -1e9}
 SPAN = 10.67  # output span of the paper's surface (see test_fuzzy_infer)

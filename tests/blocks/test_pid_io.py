@@ -13,7 +13,7 @@ from plc_runtime.blocks.pid_compact import (
     PIDParamError,
 )
 from plc_runtime.blocks.pid_params import PIDGains, Scaling
-from plc_runtime.params import build_params
+from plc_runtime.program.params import build_params
 
 
 def manual(pid: PIDCompact, value: float, calls: int, dt: float) -> list[bool]:

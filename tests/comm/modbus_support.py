@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.config import PlcConfig, loads, with_overrides
-from plc_runtime.engine import ScanEngine
+from plc_runtime.comm.modbus.server import ModbusServer
 from plc_runtime.program import Program, ScanContext, TagBinder
+from plc_runtime.project.loader import PlcConfig, loads, with_overrides
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 HERE = Path(__file__).resolve().parent
 

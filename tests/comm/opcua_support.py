@@ -15,13 +15,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.comm.opcua import OpcuaServer
-from plc_runtime.config import PlcConfig, UserSpec, load, with_overrides
-from plc_runtime.engine import ScanEngine
+from plc_runtime.comm.opcua.server import OpcuaServer
+from plc_runtime.image.tags import FloatHandle, ProcessImage
 from plc_runtime.io import IODriver
-from plc_runtime.runtime import CommThread
-from plc_runtime.tags import FloatHandle, ProcessImage
+from plc_runtime.project.loader import PlcConfig, UserSpec, load, with_overrides
+from plc_runtime.runner.runtime import CommThread
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 PROJECT = Path(__file__).with_name("opcua_project.yaml")
 

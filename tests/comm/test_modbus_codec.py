@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from modbus_support import regs_of, value_of
 from pymodbus.client import ModbusTcpClient
 
-from plc_runtime.comm import modbus_codec as codec
-from plc_runtime.iectypes import IecType
+from plc_runtime.comm.modbus import codec
+from plc_runtime.image.iectypes import IecType
 
 FMT = {
     IecType.INT: "h",

@@ -29,11 +29,11 @@ from modbus_support import (
 )
 from pymodbus.client import ModbusTcpClient
 
-from plc_runtime.clock import RealClock
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.engine import ScanEngine
-from plc_runtime.runtime import CommThread
-from plc_runtime.tags import Layout, Snapshot, WriteTicket
+from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.image.tags import Layout, Snapshot, WriteTicket
+from plc_runtime.runner.runtime import CommThread
+from plc_runtime.scan.clock import RealClock
+from plc_runtime.scan.engine import ScanEngine
 
 pytestmark = [pytest.mark.timeout(60), pytest.mark.slow]
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from modbus_support import TYPES, load_project, regs_of, types_yaml
 
-from plc_runtime.comm.modbus_image import TableImage
-from plc_runtime.comm.modbus_map import ExceptionCode, Refused, RegisterMap
-from plc_runtime.config import PlcConfig, load
-from plc_runtime.tags import ProcessImage
+from plc_runtime.comm.modbus.image import TableImage
+from plc_runtime.comm.modbus.regmap import ExceptionCode, Refused, RegisterMap
+from plc_runtime.image.tags import ProcessImage
+from plc_runtime.project.loader import PlcConfig, load
 
 ROOT = Path(__file__).resolve().parents[2]
 A, V, E = (
@@ -149,7 +149,7 @@ def test_decode_write_gives_tag_values(cfg: PlcConfig, order: str) -> None:
 @pytest.mark.parametrize("order", ["big", "little"])
 def test_image_encodes_a_snapshot(cfg: PlcConfig, order: str) -> None:
     m = RegisterMap(cfg.tags)
-    from plc_runtime.tags import Layout
+    from plc_runtime.image.tags import Layout
 
     layout = Layout(cfg.tags)
     img = ProcessImage(layout)
@@ -179,9 +179,9 @@ def test_image_encodes_a_snapshot(cfg: PlcConfig, order: str) -> None:
 
 
 def test_overlapping_entries_are_refused() -> None:
-    from plc_runtime.comm.modbus_map import Entry, Table
-    from plc_runtime.iectypes import IecType
-    from plc_runtime.tagspec import TagSpec
+    from plc_runtime.comm.modbus.regmap import Entry, Table
+    from plc_runtime.image.iectypes import IecType
+    from plc_runtime.image.tagspec import TagSpec
 
     a = TagSpec("a", IecType.REAL)
     b = TagSpec("b", IecType.INT)

@@ -26,9 +26,9 @@ from modbus_support import (
     value_of,
 )
 
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.config import load, with_overrides
-from plc_runtime.runtime import Runtime, ScaledClock
+from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.project.loader import load, with_overrides
+from plc_runtime.runner.runtime import Runtime, ScaledClock
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.timeout(90)

@@ -28,10 +28,10 @@ from modbus_support import (
 )
 from pymodbus.client import AsyncModbusTcpClient
 
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.config import load, with_overrides
-from plc_runtime.engine import ScanEngine
-from plc_runtime.tags import Snapshot, WriteTicket
+from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.image.tags import Snapshot, WriteTicket
+from plc_runtime.project.loader import load, with_overrides
+from plc_runtime.scan.engine import ScanEngine
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.timeout(60)

@@ -9,19 +9,19 @@ import pytest
 from asyncua import ua
 from asyncua.crypto.permission_rules import UserRole
 
-from plc_runtime.comm.opcua_access import (
+from plc_runtime.comm.opcua.access import (
     ROLE_RIGHTS,
     PlcPermissions,
     PlcUserManager,
     rights_of,
 )
-from plc_runtime.comm.opcua_passwords import (
+from plc_runtime.comm.passwords import (
     PasswordHashError,
     check_hash,
     hash_password,
     verify_password,
 )
-from plc_runtime.config import UserSpec, loads
+from plc_runtime.project.loader import UserSpec, loads
 
 
 def _unb64(s: str) -> bytes:

@@ -1,4 +1,4 @@
-"""The cache of asyncua's standard address space (plc_runtime.comm.opcua_aspace).
+"""The cache of asyncua's standard address space (plc_runtime.comm.opcua.aspace).
 
 The reference is the address space asyncua builds itself: nodes loaded from the cache must
 carry the same attributes and references. A damaged or stale cache must never be used.
@@ -16,8 +16,8 @@ import pytest
 from asyncua.server.address_space import AddressSpace
 from asyncua.server.internal_server import InternalServer
 
-from plc_runtime.comm import opcua_aspace
-from plc_runtime.comm.opcua_aspace import (
+from plc_runtime.comm.opcua import aspace as opcua_aspace
+from plc_runtime.comm.opcua.aspace import (
     CACHE_ENV,
     MANIFEST,
     build_cache,
@@ -158,8 +158,8 @@ def test_an_unwritable_cache_folder_costs_only_the_speed_up(
 async def test_the_server_uses_the_cache_on_its_second_start(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from plc_runtime.comm.opcua_access import PlcUserManager
-    from plc_runtime.comm.opcua_session import PlcInternalServer
+    from plc_runtime.comm.opcua.access import PlcUserManager
+    from plc_runtime.comm.opcua.session import PlcInternalServer
 
     monkeypatch.setenv(CACHE_ENV, str(tmp_path))
     first = PlcInternalServer(PlcUserManager((), "read"))

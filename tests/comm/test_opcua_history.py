@@ -11,10 +11,10 @@ from typing import Any
 
 from asyncua import ua
 
-from plc_runtime.comm.opcua_history import PlcHistory
-from plc_runtime.comm.opcua_publish import Publisher
-from plc_runtime.config import loads
-from plc_runtime.engine import ScanEngine
+from plc_runtime.comm.opcua.history import PlcHistory
+from plc_runtime.comm.opcua.publish import Publisher
+from plc_runtime.project.loader import loads
+from plc_runtime.scan.engine import ScanEngine
 
 T0 = datetime(2026, 1, 1, tzinfo=UTC)
 NODE = ua.NodeId("area.flow", 2)

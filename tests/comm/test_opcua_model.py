@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 from asyncua import ua
 
-from plc_runtime.comm.opcua_model import ModelError, is_analog, plan_model
-from plc_runtime.comm.opcua_units import CEFACT_URI, eu_information, unece_code, unit_id
-from plc_runtime.config import PlcConfig, loads
-from plc_runtime.engine import ScanEngine
-from plc_runtime.tagspec import TagSpec
+from plc_runtime.comm.opcua.model import ModelError, is_analog, plan_model
+from plc_runtime.comm.opcua.units import CEFACT_URI, eu_information, unece_code, unit_id
+from plc_runtime.image.tagspec import TagSpec
+from plc_runtime.project.loader import PlcConfig, loads
+from plc_runtime.scan.engine import ScanEngine
 from tests.comm.opcua_support import PROJECT
 
 BASE = """
@@ -88,7 +88,7 @@ def test_instances_need_no_pid_methods_unless_pid() -> None:
 
 
 def spec(typ: str, **kw: object) -> TagSpec:
-    from plc_runtime.iectypes import IecType
+    from plc_runtime.image.iectypes import IecType
 
     return TagSpec(name="t", type=IecType(typ), **kw)  # type: ignore[arg-type]
 

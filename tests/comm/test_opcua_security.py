@@ -14,11 +14,11 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import rsa
 from cryptography.x509.oid import NameOID
 
-from plc_runtime.comm.opcua import OpcuaServer
-from plc_runtime.comm.opcua_passwords import hash_password
-from plc_runtime.comm.opcua_security import OpcuaSecurityError
-from plc_runtime.config import PlcConfig
-from plc_runtime.engine import ScanEngine
+from plc_runtime.comm.opcua.security import OpcuaSecurityError
+from plc_runtime.comm.opcua.server import OpcuaServer
+from plc_runtime.comm.passwords import hash_password
+from plc_runtime.project.loader import PlcConfig
+from plc_runtime.scan.engine import ScanEngine
 from tests.comm.opcua_client_worker import ClientError, ClientProcess
 from tests.comm.opcua_support import RunningServer, project, running
 
@@ -131,7 +131,7 @@ def test_anonymous_may_read_but_not_write(
 def test_certificate_is_reused_at_the_next_start(data_dir: Path, rs: RunningServer) -> None:
     before = (data_dir / "opcua" / "server_cert.der").read_bytes()
     server = OpcuaServer(secure_project(data_dir), ScanEngine(secure_project(data_dir)))
-    from plc_runtime.comm.opcua_security import load_credentials
+    from plc_runtime.comm.opcua.security import load_credentials
 
     creds = load_credentials(server.settings, data_dir, server.application_uri, "127.0.0.1", "test")
     assert creds is not None and creds.generated

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.comm.opcua_passwords import hash_password
+from plc_runtime.comm.passwords import hash_password
 from tests.comm.opcua_client_worker import ClientError, ClientProcess
 from tests.comm.opcua_support import RunningServer, project, running
 

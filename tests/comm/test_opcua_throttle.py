@@ -1,4 +1,4 @@
-"""Failed-login throttling (plc_runtime.comm.opcua_throttle) and its use in the user manager.
+"""Failed-login throttling (plc_runtime.comm.throttle) and its use in the user manager.
 
 Expected locks are worked out by hand from the rule in the module's docstring: 5 free
 failures, then 1 s doubled per further failure, at most 60 s.
@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import pytest
 
-from plc_runtime.comm import opcua_access
-from plc_runtime.comm.opcua_access import PlcUserManager
-from plc_runtime.comm.opcua_passwords import hash_password
-from plc_runtime.comm.opcua_throttle import FORGET_S, MAX_NAMES, LoginThrottle
-from plc_runtime.config import UserSpec
+from plc_runtime.comm.opcua import access as opcua_access
+from plc_runtime.comm.opcua.access import PlcUserManager
+from plc_runtime.comm.passwords import hash_password
+from plc_runtime.comm.throttle import FORGET_S, MAX_NAMES, LoginThrottle
+from plc_runtime.project.loader import UserSpec
 
 
 class FakeClock:

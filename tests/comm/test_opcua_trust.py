@@ -13,8 +13,8 @@ import pytest
 from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from cryptography.x509.oid import ExtendedKeyUsageOID
 
-from plc_runtime.comm.opcua_security import OpcuaSecurityError
-from plc_runtime.config import loads
+from plc_runtime.comm.opcua.security import OpcuaSecurityError
+from plc_runtime.project.loader import loads
 from tests.comm.opcua_client_worker import ClientError, ClientProcess
 from tests.comm.opcua_support import RunningServer, running
 from tests.comm.test_opcua_security import OTTO, secure_project

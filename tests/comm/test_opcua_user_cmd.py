@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.cli import main
-from plc_runtime.comm.opcua_passwords import verify_password
-from plc_runtime.config import load
+from plc_runtime.comm.passwords import verify_password
+from plc_runtime.project.loader import load
 
 ROOT = Path(__file__).resolve().parents[2]
 

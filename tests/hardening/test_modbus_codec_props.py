@@ -21,10 +21,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from plc_runtime.comm.modbus_image import TableImage
-from plc_runtime.comm.modbus_map import RegisterMap
-from plc_runtime.config import PlcConfig
-from plc_runtime.tags import Layout, ProcessImage
+from plc_runtime.comm.modbus.image import TableImage
+from plc_runtime.comm.modbus.regmap import RegisterMap
+from plc_runtime.image.tags import Layout, ProcessImage
+from plc_runtime.project.loader import PlcConfig
 from tests.comm.modbus_support import TYPES, load_project, regs_of, types_yaml
 
 FLAGS = ("rw.flag0", "rw.flag1", "rw.flag2")  # coils 0, 1, 2

@@ -31,13 +31,13 @@ from pathlib import Path
 import pytest
 from pymodbus.client import ModbusTcpClient
 
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.comm.modbus_tcp import MAX_PENDING
-from plc_runtime.config import PlcConfig, with_overrides
-from plc_runtime.runtime import Runtime
-from plc_runtime.shm import ShmSnapshots
-from plc_runtime.split import SplitRuntime
-from plc_runtime.tags import Snapshot
+from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.comm.modbus.tcp import MAX_PENDING
+from plc_runtime.image.tags import Snapshot
+from plc_runtime.project.loader import PlcConfig, with_overrides
+from plc_runtime.runner.runtime import Runtime
+from plc_runtime.runner.shm import ShmSnapshots
+from plc_runtime.runner.split import SplitRuntime
 from tests.comm.modbus_support import TYPES, load_project, regs_of, types_yaml, value_of
 from tests.hardening.modbus_flood import Conn, run_flood, valid_reads
 from tests.hardening.modbus_frames import MapSpec, exception, frame

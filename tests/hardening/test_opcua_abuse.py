@@ -20,8 +20,8 @@ from typing import Any
 
 import pytest
 
-from plc_runtime.comm.opcua_passwords import hash_password
-from plc_runtime.config import PlcConfig
+from plc_runtime.comm.passwords import hash_password
+from plc_runtime.project.loader import PlcConfig
 from tests.comm.opcua_client_worker import ClientProcess
 from tests.comm.opcua_support import RunningServer, project, running
 from tests.hardening.opcua_raw import RawChannel, hello

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from plc_runtime.config import ConfigError, PlcConfig, load
+from plc_runtime.image.tags import Layout, ProcessImage
 from plc_runtime.io.sim import SimDriver, SimTags
-from plc_runtime.tags import Layout, ProcessImage
+from plc_runtime.project.loader import ConfigError, PlcConfig, load
 from plc_runtime.testing import PlcHarness
 from sim_plant.ground import SpeedProfile
 from sim_plant.sensors import FlowmeterParams, SensorFault, SensorParams

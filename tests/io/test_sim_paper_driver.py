@@ -8,8 +8,8 @@ import control
 import numpy as np
 import pytest
 
-from plc_runtime.config import ConfigError
 from plc_runtime.io.sim_paper import PaperPlantDriver
+from plc_runtime.project.loader import ConfigError
 from plc_runtime.testing import PlcHarness
 
 PROJECT = """

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from plc_runtime.config import PlcConfig
+from plc_runtime.project.loader import PlcConfig
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT = REPO / "hmi_tags.yaml"

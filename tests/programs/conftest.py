@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from cascade_helpers import DEFAULT, with_params
 
-from plc_runtime.config import load
+from plc_runtime.project.loader import load
 from plc_runtime.testing import PlcHarness
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from plc_runtime.clock import VirtualClock
 from plc_runtime.program import Program, ScanContext, TagBinder
+from plc_runtime.scan.clock import VirtualClock
 
 # The engine tests hand the virtual clock to programs that "consume" time.
 CLOCK: dict[str, VirtualClock] = {}

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.cli import main
-from plc_runtime.config import load
-from plc_runtime.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.project.loader import load
 from tests.runtime.support import RunningRuntime, alive, project_without_opcua, wait_for
 
 pytestmark = pytest.mark.slow

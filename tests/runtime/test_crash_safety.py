@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plc_runtime.config import load
-from plc_runtime.retain import Generation, RetainStore
-from plc_runtime.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.project.loader import load
+from plc_runtime.scan.retain import Generation, RetainStore
 from tests.runtime.support import REPO, RunningRuntime, project_without_opcua, wait_group_gone
 
 pytestmark = pytest.mark.slow

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.config import load
-from plc_runtime.split import HANG_MARGIN_S
-from plc_runtime.systags import STATE_FAULT, STATE_RUN, STATE_STOP
-from plc_runtime.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
+from plc_runtime.project.loader import load
+from plc_runtime.runner.split import HANG_MARGIN_S
 from tests.runtime.support import RunningRuntime, wait_for
 
 pytestmark = pytest.mark.slow

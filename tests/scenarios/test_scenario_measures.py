@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plc_runtime.report_run import measure
+from plc_runtime.reports.scenario import measure
 from sim_plant.scenarios import Event, Goal, Measure, Scenario, ScenarioError, load_scenarios
 
 BASE = """

@@ -11,8 +11,8 @@ import pytest
 from scipy.linalg import expm
 
 from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs
-from plc_runtime.config import load
-from plc_runtime.report_run import ScenarioRun, paper_project, run_scenario
+from plc_runtime.project.loader import load
+from plc_runtime.reports.scenario import ScenarioRun, paper_project, run_scenario
 from sim_plant.scenarios import load_scenarios
 
 SCENARIOS = load_scenarios()

@@ -1,0 +1,122 @@
+"""asyncua's internal server with client Write and Call routed through our gates.
+
+asyncua hands a session's Write request to its attribute service item by item (a refused
+item does not stop the ones before it) and its Call request to the method service without
+the user. ``PlcSession`` takes both over for client (external) sessions: a Write goes to the
+``WriteGate`` as a whole, a Call of one of our methods to the ``MethodGate`` with the
+session user's rights. Reads of UserAccessLevel and UserExecutable answer for the session's
+user (asyncua stores one value for everybody), so a client greys out what it may not do.
+The server's own internal session is left as asyncua made it. Session timeouts are capped at
+``MAX_SESSION_TIMEOUT_S``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import Any
+
+from asyncua import ua
+from asyncua.crypto.permission_rules import User, UserRole
+from asyncua.server.internal_server import InternalServer
+from asyncua.server.internal_session import InternalSession
+
+from .access import rights_of
+from .aspace import build_cache, cache_dir, load_cache
+from .gate import MethodGate, WriteGate
+
+__all__ = ["PlcInternalServer", "PlcSession"]
+
+MAX_SESSION_TIMEOUT_S = 30  # s: what a client asking for more (asyncua asks 1 h) gets
+_USER_ACCESS_LEVEL = ua.AttributeIds.UserAccessLevel
+_USER_EXECUTABLE = ua.AttributeIds.UserExecutable
+_CURRENT_WRITE = ua.AccessLevel.CurrentWrite.mask
+
+
+class PlcSession(InternalSession):
+    iserver: PlcInternalServer
+
+    def _who(self) -> str:
+        user = self.user
+        name = getattr(user, "name", None)
+        return f"user '{name}'" if name else "anonymous"
+
+    async def read(self, params: ua.ReadParameters) -> list[ua.DataValue]:
+        results = await super().read(params)
+        wgate, mgate = self.iserver.write_gate, self.iserver.method_gate
+        if not self.external or wgate is None or mgate is None:
+            return results
+        rights = None
+        for i, rv in enumerate(params.NodesToRead):
+            attr = rv.AttributeId
+            if attr == _USER_ACCESS_LEVEL:
+                spec = wgate.node_tags.get(rv.NodeId)
+                if spec is None or not results[i].StatusCode.is_good():
+                    continue
+                rights = rights_of(self.user) if rights is None else rights
+                if not wgate.may_write(rights, spec):
+                    level = results[i].Value.Value & ~_CURRENT_WRITE
+                    results[i] = ua.DataValue(ua.Variant(level, ua.VariantType.Byte))
+            elif attr == _USER_EXECUTABLE and mgate.handles(rv.NodeId):
+                rights = rights_of(self.user) if rights is None else rights
+                ok = mgate.may_call(rights, rv.NodeId)
+                results[i] = ua.DataValue(ua.Variant(ok, ua.VariantType.Boolean))
+        return results
+
+    async def write(self, params: ua.WriteParameters) -> list[ua.StatusCode]:
+        if not self.external:
+            return await super().write(params)
+        gate = self.iserver.write_gate
+        if gate is None:
+            return [ua.StatusCode(ua.StatusCodes.BadInvalidState) for _ in params.NodesToWrite]
+        return gate.write(rights_of(self.user), params.NodesToWrite, self._who())
+
+    async def call(self, params: list[ua.CallMethodRequest]) -> list[ua.CallMethodResult]:
+        gate = self.iserver.method_gate
+        if not self.external or gate is None:
+            return await super().call(params)
+        rights = rights_of(self.user)
+        results: list[ua.CallMethodResult] = []
+        for req in params:
+            if gate.handles(req.MethodId):
+                results.append(gate.call(rights, req, self._who()))
+            else:  # the server's standard methods (GetMonitoredItems, ...)
+                results.extend(await super().call([req]))
+        return results
+
+
+class PlcInternalServer(InternalServer):
+    """Creates ``PlcSession`` sessions; the gates are set once the model is built."""
+
+    def __init__(self, user_manager: Any) -> None:
+        super().__init__(user_manager=user_manager)
+        self.allow_remote_admin = False
+        # a client that vanishes leaves its session (and subscriptions, still sampled) until
+        # the session timeout; asyncua grants up to 10 min, a PLC keeps it short
+        self.max_session_timeout_ms = MAX_SESSION_TIMEOUT_S * 1000
+        self.write_gate: WriteGate | None = None
+        self.method_gate: MethodGate | None = None
+
+    async def load_standard_address_space(self, shelf_file: Path | None = None) -> None:
+        """The standard nodes from the cache of ``opcua_aspace`` when there is a good one;
+        else built as asyncua does and then cached for the next start."""
+        folder = cache_dir()
+        if shelf_file is not None or folder is None:
+            await super().load_standard_address_space(shelf_file)
+            return
+        if await asyncio.to_thread(load_cache, self.aspace, folder):
+            return
+        await super().load_standard_address_space(None)
+        await asyncio.to_thread(build_cache, self.aspace, folder)
+
+    def create_session(
+        self, name: str, user: User | None = None, external: bool = False
+    ) -> InternalSession:
+        return PlcSession(
+            self,
+            self.aspace,
+            self.subscription_service,
+            name,
+            user=user if user is not None else User(role=UserRole.Anonymous),
+            external=external,
+        )

@@ -1,0 +1,424 @@
+"""Load and validate the project file into frozen objects.
+
+``load(path)`` returns a ``PlcConfig`` or raises ``ConfigError`` listing every problem of
+the file at once, each as ``FILE:LINE:COL: message``. Checks, in order: YAML syntax;
+structure against the JSON Schema (unknown keys, wrong types, bad enum values); then the
+meaning (duplicate names, Modbus tables and overlapping addresses, values in range, tasks
+naming programs that exist, program classes and their parameters, the I/O driver).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import urllib.parse
+from pathlib import Path
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import ValidationError
+
+from ..image.systags import system_tag_specs
+from ..io import resolve_driver
+from ..program.api import resolve_program_class
+from ..program.params import build_params, suggest
+from .model import (
+    ConfigError,
+    ConfigIssue,
+    InstanceSpec,
+    IoSpec,
+    ModbusSettings,
+    OpcuaSettings,
+    PlcConfig,
+    ProgramSpec,
+    ProjectSettings,
+    TaskSpec,
+    UserSpec,
+    Where,
+    with_overrides,
+)
+from .report import article, describe
+from .schema import SCHEMA
+from .tag_rules import TagRules
+from .yamlmarks import Path as YPath
+from .yamlmarks import YamlSyntaxError, load_marked
+
+__all__ = [
+    "ConfigError",
+    "ConfigIssue",
+    "InstanceSpec",
+    "IoSpec",
+    "ModbusSettings",
+    "OpcuaSettings",
+    "PlcConfig",
+    "ProgramSpec",
+    "ProjectSettings",
+    "TaskSpec",
+    "UserSpec",
+    "Where",
+    "load",
+    "loads",
+    "with_overrides",
+]
+
+
+def load(path: str | Path) -> PlcConfig:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(
+            [ConfigIssue(str(p), 1, 1, f"cannot read the file: {exc.strerror}")]
+        ) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            [ConfigIssue(str(p), 1, 1, f"the file is not UTF-8 text: {exc.reason}")]
+        ) from None
+    return loads(text, filename=str(p), base_dir=p.resolve().parent)
+
+
+def loads(text: str, filename: str = "<string>", base_dir: Path | None = None) -> PlcConfig:
+    return _Loader(text, filename, base_dir or Path.cwd()).run()
+
+
+class _Loader(TagRules):
+    """The passes over one project file (the reporting is ``Reporter``'s, the tag rules
+    ``TagRules``')."""
+
+    # --- passes ---
+
+    def run(self) -> PlcConfig:
+        try:
+            data, self.marks, problems = load_marked(self.text)
+        except YamlSyntaxError as exc:
+            raise ConfigError([ConfigIssue(self.file, exc.line, exc.col, str(exc))]) from None
+        for (line, col), msg in problems:
+            self.issues.append(ConfigIssue(self.file, line, col, msg))
+        if not isinstance(data, dict):
+            self.issues.append(
+                ConfigIssue(
+                    self.file,
+                    1,
+                    1,
+                    "the project file must be a mapping with at least 'tasks' and 'tags'",
+                )
+            )
+            raise ConfigError(self.issues)
+        self.schema_pass(data)
+        cfg = self.semantic_pass(data)
+        if self.issues or cfg is None:
+            raise ConfigError(self.issues)
+        return cfg
+
+    def schema_pass(self, data: dict[str, Any]) -> None:
+        validator = Draft202012Validator(SCHEMA)
+        for error in validator.iter_errors(data):
+            self.schema_error(error)
+
+    def schema_error(self, e: ValidationError) -> None:
+        path: YPath = tuple(e.absolute_path)
+        kind = e.validator
+        inst = e.instance
+        if kind == "additionalProperties" and isinstance(inst, dict):
+            allowed = list((e.schema.get("properties") or {}).keys())
+            for k in inst:
+                if k not in allowed:
+                    self.err(
+                        (*path, k),
+                        f"unknown key '{k}'{suggest(k, allowed)} "
+                        f"(allowed here: {', '.join(allowed)})",
+                        key=True,
+                    )
+            return
+        if kind == "required" and isinstance(inst, dict):
+            for r in e.validator_value:
+                if r not in inst:
+                    self.err(path, f"missing required key '{r}'")
+            return
+        if kind == "type":
+            want = e.validator_value
+            want_s = " or ".join(want) if isinstance(want, list) else want
+            self.err(path, f"must be {article(want_s)}, not {describe(inst)}")
+            return
+        if kind == "enum":
+            opts = [str(o) for o in e.validator_value]
+            hint = suggest(str(inst), opts) if isinstance(inst, str) else ""
+            self.err(path, f"{inst!r} is not allowed{hint}; use one of {', '.join(opts)}")
+            return
+        if kind == "pattern":
+            self.err(
+                path,
+                f"'{inst}' is not a valid name: use letters, digits and '_', "
+                "starting with a letter (tags may be dotted: area.name)",
+            )
+            return
+        if kind in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"):
+            rel = {
+                "minimum": "at least",
+                "exclusiveMinimum": "more than",
+                "maximum": "at most",
+                "exclusiveMaximum": "less than",
+            }[kind]
+            self.err(path, f"{inst!r} is out of bounds: must be {rel} {e.validator_value}")
+            return
+        if kind in ("minItems", "maxItems") and path and path[-1] == "range":
+            self.err(path, "range must be a list of two numbers: [low, high]")
+            return
+        if kind == "minItems":
+            self.err(path, f"must list at least {e.validator_value} item(s)")
+            return
+        self.err(path, e.message)
+
+    # --- semantic checks ---
+
+    def semantic_pass(self, data: dict[str, Any]) -> PlcConfig | None:
+        project = self.build_project(data.get("project") or {})
+        modbus = self.build_modbus(data.get("comm", {}).get("modbus") or {})
+        opcua = self.build_opcua(data.get("comm", {}).get("opcua") or {}, project)
+        programs = self.build_programs(data.get("programs") or [])
+        tasks = self.build_tasks(data.get("tasks") or [], {p.name for p in programs})
+        tags = self.build_tags(data.get("tags") or [])
+        system = system_tag_specs(
+            [t.name for t in tasks], project.modbus_register_base, project.modbus_coil_base
+        )
+        all_tags = tags + system
+        self.check_modbus_map(all_tags, modbus)
+        self.check_opcua_paths(all_tags)
+        instances = self.build_instances(
+            data.get("instances") or [], {t.name for t in all_tags}, {p.name for p in programs}
+        )
+        io = self.build_io(data.get("io") or {})
+        if self.issues or io is None:
+            return None
+        return PlcConfig(
+            path=Path(self.file),
+            project=project,
+            io=io,
+            tasks=tuple(tasks),
+            programs=tuple(programs),
+            modbus=modbus,
+            opcua=opcua,
+            tags=tuple(all_tags),
+            instances=tuple(instances),
+            tag_where=self.tag_where,
+        )
+
+    def build_project(self, d: dict[str, Any]) -> ProjectSettings:
+        if self.is_bad(("project",)):
+            return ProjectSettings()
+        st = d.get("system_tags") or {}
+        data_dir = Path(d.get("data_dir", ".plc-data"))
+        if not data_dir.is_absolute():
+            data_dir = self.base_dir / data_dir
+        return ProjectSettings(
+            name=d.get("name", "plc"),
+            description=d.get("description", ""),
+            data_dir=data_dir,
+            retain_interval_ms=d.get("retain_interval_ms", 1000),
+            modbus_register_base=st.get("modbus_register_base", 9000),
+            modbus_coil_base=st.get("modbus_coil_base", 9000),
+        )
+
+    def build_modbus(self, d: dict[str, Any]) -> ModbusSettings:
+        base: YPath = ("comm", "modbus")
+        if self.is_bad(base):
+            return ModbusSettings()
+        host = d.get("host", "127.0.0.1")
+        if host != "localhost":
+            try:
+                ipaddress.ip_address(host)
+            except ValueError:
+                self.err(
+                    (*base, "host"),
+                    f"'{host}' is not an IP address; use 127.0.0.1 "
+                    "(local only, the default) or 0.0.0.0 (all interfaces)",
+                )
+        fields = {k: d[k] for k in d}
+        return ModbusSettings(**fields)
+
+    def build_opcua(self, d: dict[str, Any], project: ProjectSettings) -> OpcuaSettings:
+        base: YPath = ("comm", "opcua")
+        if self.is_bad(base):
+            return OpcuaSettings()
+        endpoint = d.get("endpoint", OpcuaSettings.endpoint)
+        try:  # urlparse itself refuses some strings (an unbalanced "[" of an IPv6 host)
+            url = urllib.parse.urlparse(endpoint)
+            port_ok = url.port is not None
+            host_ok = bool(url.hostname) and url.scheme == "opc.tcp"
+        except ValueError:
+            port_ok = host_ok = False
+        if not host_ok or not port_ok:
+            self.err(
+                (*base, "endpoint"),
+                f"'{endpoint}' is not an OPC UA endpoint; write "
+                "opc.tcp://HOST:PORT/PATH, e.g. opc.tcp://127.0.0.1:4840/plc",
+            )
+        users = []
+        seen: set[str] = set()
+        for i, u in enumerate(d.get("users") or []):
+            if u["name"] in seen:
+                self.err((*base, "users", i, "name"), f"user '{u['name']}' is listed twice")
+            seen.add(u["name"])
+            if not u["password_hash"].startswith(("scrypt$", "pbkdf2_sha256$")):
+                self.err(
+                    (*base, "users", i, "password_hash"),
+                    "not a password hash made by "
+                    "`plc-runtime user add` (plain passwords are never stored)",
+                )
+            users.append(UserSpec(u["name"], u["role"], u["password_hash"]))
+
+        def path_of(key: str) -> Path | None:
+            if key not in d:
+                return None
+            p = Path(d[key])
+            return p if p.is_absolute() else self.base_dir / p
+
+        return OpcuaSettings(
+            enabled=d.get("enabled", True),
+            endpoint=endpoint,
+            namespace=d.get("namespace", f"urn:plc-runtime:{project.name}"),
+            security=tuple(dict.fromkeys(d.get("security", ["none"]))),
+            certificate=path_of("certificate"),
+            private_key=path_of("private_key"),
+            trusted_clients=path_of("trusted_clients"),
+            anonymous="off" if d.get("anonymous", "read") is False else d.get("anonymous", "read"),
+            users=tuple(users),
+            history_period_s=d.get("history_period_s", 3600.0),
+        )
+
+    def build_programs(self, items: list[Any]) -> list[ProgramSpec]:
+        out: list[ProgramSpec] = []
+        seen: dict[str, int] = {}
+        for i, d in enumerate(items):
+            path: YPath = ("programs", i)
+            if self.is_bad(path):
+                continue
+            name = d["name"]
+            if name in seen:
+                self.err(
+                    (*path, "name"),
+                    f"program '{name}' is declared twice (first as programs[{seen[name]}])",
+                )
+                continue
+            seen[name] = i
+            try:
+                cls = resolve_program_class(d["class"], self.base_dir)
+            except LookupError as exc:
+                self.err((*path, "class"), str(exc))
+                continue
+            except Exception as exc:  # a broken module: say what broke, do not crash
+                self.err(
+                    (*path, "class"), f"loading '{d['class']}' raised {type(exc).__name__}: {exc}"
+                )
+                continue
+            params, errors = build_params(cls.Params, d.get("params") or {})
+            for sub, msg in errors:
+                self.err((*path, "params", *sub), msg, key=bool(sub))
+            if errors:
+                continue
+            out.append(ProgramSpec(name, d["class"], cls, params, self.where(path)))
+        return out
+
+    def build_tasks(self, items: list[Any], program_names: set[str]) -> list[TaskSpec]:
+        out: list[TaskSpec] = []
+        seen: dict[str, int] = {}
+        owner: dict[str, str] = {}
+        for i, d in enumerate(items):
+            path: YPath = ("tasks", i)
+            if self.is_bad(path):
+                continue
+            name = d["name"]
+            if name in seen:
+                self.err(
+                    (*path, "name"),
+                    f"task '{name}' is declared twice (first as tasks[{seen[name]}])",
+                )
+                continue
+            seen[name] = i
+            interval = float(d["interval_ms"])
+            if interval < 0.1:
+                self.err(
+                    (*path, "interval_ms"),
+                    f"{interval} ms is too short; the shortest cycle is 0.1 ms",
+                )
+            progs = d.get("programs") or []
+            for j, p in enumerate(progs):
+                if p not in program_names and not self.is_bad(("programs",)):
+                    self.err(
+                        (*path, "programs", j),
+                        f"no program named '{p}' in 'programs'{suggest(p, program_names)}",
+                    )
+                elif p in owner:
+                    self.err(
+                        (*path, "programs", j),
+                        f"program '{p}' already runs in task "
+                        f"'{owner[p]}'; a program instance runs in one task",
+                    )
+                owner.setdefault(p, name)
+            out.append(
+                TaskSpec(
+                    name=name,
+                    interval_ms=interval,
+                    programs=tuple(progs),
+                    watchdog_ms=float(d.get("watchdog_ms", max(150.0, interval))),
+                    overrun=d.get("overrun", "skip"),
+                    priority=d.get("priority", 50),
+                    where=self.where(path),
+                )
+            )
+        return out
+
+    def build_instances(
+        self, items: list[Any], tag_names: set[str], program_names: set[str]
+    ) -> list[InstanceSpec]:
+        out: list[InstanceSpec] = []
+        seen: set[str] = set()
+        for i, d in enumerate(items):
+            path: YPath = ("instances", i)
+            if self.is_bad(path):
+                continue
+            if d["name"] in seen:
+                self.err((*path, "name"), f"instance '{d['name']}' is declared twice")
+                continue
+            seen.add(d["name"])
+            prog = d.get("program", "")
+            if prog and prog not in program_names and not self.is_bad(("programs",)):
+                self.err(
+                    (*path, "program"), f"no program named '{prog}'{suggest(prog, program_names)}"
+                )
+            ok = True
+            for pin, tag in d["pins"].items():
+                if tag not in tag_names:
+                    self.err(
+                        (*path, "pins", pin),
+                        f"pin {pin}: no tag named '{tag}'{suggest(tag, tag_names)}",
+                    )
+                    ok = False
+            if ok:
+                out.append(
+                    InstanceSpec(
+                        d["name"],
+                        d["type"],
+                        prog,
+                        d.get("description", ""),
+                        tuple(d["pins"].items()),
+                        self.where(path),
+                    )
+                )
+        return out
+
+    def build_io(self, d: dict[str, Any]) -> IoSpec | None:
+        path: YPath = ("io",)
+        if self.is_bad(path):
+            return None
+        name = d.get("driver", "none")
+        try:
+            cls = resolve_driver(name)
+        except LookupError as exc:
+            self.err((*path, "driver"), str(exc))
+            return None
+        params, errors = build_params(cls.Params, d.get("params") or {})
+        for sub, msg in errors:
+            self.err((*path, "params", *sub), msg, key=bool(sub))
+        if errors:
+            return None
+        return IoSpec(name, cls, params, self.where(path))
