@@ -18,6 +18,7 @@ counters the test can read.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import struct
@@ -32,7 +33,7 @@ import pytest
 from pymodbus.client import ModbusTcpClient
 
 from plc_runtime.comm.modbus.server import ModbusServer
-from plc_runtime.comm.modbus.tcp import MAX_PENDING
+from plc_runtime.comm.modbus.tcp import MAX_PENDING, SEND_BUFFER, _Handler
 from plc_runtime.image.tags import Snapshot
 from plc_runtime.project.loader import PlcConfig, with_overrides
 from plc_runtime.runner.runtime import Runtime
@@ -348,34 +349,98 @@ def _open_fds() -> int:
     return len(os.listdir("/proc/self/fd"))
 
 
+def _handler_of(server: ModbusServer, not_in: frozenset[int] = frozenset()) -> _Handler | None:
+    assert server.tcp is not None
+    handlers = [h for h in server.tcp.active_connections.values() if id(h) not in not_in]
+    return handlers[0] if handlers and isinstance(handlers[0], _Handler) else None
+
+
 @pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="needs /proc")
+@pytest.mark.parametrize("rcvbuf", [None, 4096, 1], ids=["kernel-rcvbuf", "rcvbuf-4k", "rcvbuf-min"])
 def test_a_client_that_does_not_read_its_answers_costs_bounded_memory_and_is_closed(
-    runtime: tuple[Runtime, ModbusServer],
+    runtime: tuple[Runtime, ModbusServer], rcvbuf: int | None
 ) -> None:
+    """However large the kernel lets buffers grow (net.ipv4.tcp_rmem/tcp_wmem): the server
+    holds a bounded number of unsent answers and drops the connection about idle_timeout_s
+    after its client stopped taking them, even while the client still sends requests."""
     _rt, server = runtime
     assert server.port is not None and server.tcp is not None
     fds = _open_fds()
     s = socket.socket()
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connect: a small window
+    if rcvbuf is not None:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)  # before connect: the window
     s.connect(("127.0.0.1", server.port))
     reads = frame(1, 1, struct.pack(">BHH", 3, 0, 17)) * 1000  # 45-byte answers, never read
     s.settimeout(0.5)
+    peak_buffered = peak_sndbuf = 0
+    t0 = time.monotonic()
     try:
-        for _ in range(5000):  # until the server stops reading and the kernel buffers are full
+        # until the server stops reading and the kernel buffers are full, or it drops us
+        for _ in range(5000):
             s.sendall(reads)
+            handler = _handler_of(server)
+            if handler is not None and handler.transport is not None:
+                peak_buffered = max(peak_buffered, handler.transport.get_write_buffer_size())
+                sock = handler.transport.get_extra_info("socket")
+                peak_sndbuf = max(peak_sndbuf, sock.getsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF))
         raise AssertionError("the server kept reading requests whose answers nobody reads")
     except TimeoutError:
         pass
+    except (ConnectionResetError, BrokenPipeError):
+        pass  # dropped while the client was still sending: what the test waits for below
     try:
-        (handler,) = server.tcp.active_connections.values()
+        wait_for(lambda: server.connections == 0, IDLE_TIMEOUT_S + 3, "the server to drop it")
+        assert server.tcp.idle_closed + server.tcp.stalled_closed == 1
         # asyncio's write buffer stops growing at its high-water mark (64 KiB) plus the
-        # answers of what was already queued
-        assert handler.transport.get_write_buffer_size() < 64 * 1024 + MAX_PENDING * 260
-        wait_for(lambda: server.connections == 0, IDLE_TIMEOUT_S + 3, "the idle close")
+        # answers of what was already queued; the kernel's send buffer has a fixed size,
+        # not the megabytes its auto-tuning would give it (tcp_wmem's maximum)
+        assert peak_buffered < 64 * 1024 + MAX_PENDING * 260
+        assert peak_sndbuf <= 2 * SEND_BUFFER  # Linux reports twice what was set
+        # a queue that grew with the kernel's buffers would have needed far longer than
+        # the flood took to be sent and dropped
+        assert time.monotonic() - t0 < 30
         wait_for(lambda: _open_fds() <= fds + 1, 3, "the server's socket to be released")
     finally:
         s.close()
     wait_for(lambda: _open_fds() <= fds, 3, "both sockets to be released")
+
+
+def test_a_poller_that_never_reads_its_answers_is_dropped_and_one_that_reads_is_kept(
+    runtime: tuple[Runtime, ModbusServer],
+) -> None:
+    """A slow poller that never reads: each request completes, so it is never idle, and its
+    few answers a second would take minutes to fill the server's buffers. It is dropped
+    once its (smallest possible) receive window is full and nothing more is delivered for
+    idle_timeout_s; a poller at the same rate that reads its answers keeps its connection."""
+    _rt, server = runtime
+    assert server.port is not None and server.tcp is not None
+    request = frame(7, 1, struct.pack(">BHH", 3, 0, 1))
+    answer_len = 6 + 1 + 1 + 1 + 2  # MBAP (unit included) + FC + byte count + 1 register
+    lazy = socket.socket()
+    lazy.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1)  # the kernel's minimum window
+    lazy.connect(("127.0.0.1", server.port))
+    reader = Conn(server.port)
+    t0 = time.monotonic()
+    polls = 0
+    try:
+        while server.tcp.stalled_closed == 0 and time.monotonic() - t0 < 20:
+            with contextlib.suppress(OSError):  # dropped between two checks
+                lazy.sendall(request)
+            reader.send(request)
+            got = reader.read_exactly(answer_len)
+            assert len(got) == answer_len and got[:2] == request[:2], "the reader lost an answer"
+            polls += 1
+            time.sleep(0.01)
+        elapsed = time.monotonic() - t0
+        assert server.tcp.stalled_closed == 1, f"not dropped after {elapsed:.1f} s, {polls} polls"
+        assert server.tcp.idle_closed == 0  # it was never idle: dropped for not reading
+        assert elapsed >= IDLE_TIMEOUT_S * 0.9
+        wait_for(lambda: server.connections == 1, 3, "only the reader's connection")
+        reader.send(request)
+        assert reader.read_exactly(answer_len)[:2] == request[:2]
+    finally:
+        lazy.close()
+        reader.close()
 
 
 def test_a_short_flood_in_process_leaves_no_connection_and_is_counted(

@@ -35,8 +35,13 @@ limit, an idle timeout, and spec-conformant quantity and FC5 value checks.
 * **Back-pressure**: a connection stops being read while ``MAX_PENDING`` of its requests
   wait for their answers or while its client does not read them (asyncio's write buffer
   past its high-water mark), and resumes after; so a client that pipelines hundreds of
-  requests gets every answer, and one that never reads costs bounded memory and is closed
-  by the idle timeout.
+  requests gets every answer. The kernel's send buffer of each connection is fixed at
+  ``SEND_BUFFER`` bytes (Linux would otherwise let it grow to ``net.ipv4.tcp_wmem``'s
+  maximum, megabytes of answers nobody reads, before asyncio's buffer fills).
+* **Stalled readers**: a connection that owes its client answers and has delivered none of
+  them for ``idle_timeout_s`` is aborted (not closed, which would wait for the client to take
+  them), however often it sends requests; so clients that never read cannot hold every
+  connection slot. Delivered means acknowledged by the client's TCP (Linux ``SIOCOUTQ``).
 
 These hook into documented extension points (``custom_pdu``) and into
 ``callback_new_connection`` / ``data_received`` / ``ServerRequestHandler.handle_request`` of
@@ -49,8 +54,11 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import fcntl
 import logging
+import socket
 import struct
+import termios
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -168,6 +176,19 @@ SERVED_FCS = frozenset({1, 2, 3, 4, 5, 6, 15, 16})
 # length field closes the connection
 MAX_FRAMED_PDU = 6 + 255
 MAX_PENDING = 16  # requests of one connection parsed and waiting for their answers
+# SO_SNDBUF of each connection (Linux doubles it for its bookkeeping): a few hundred of the
+# longest answers; a fixed size turns off the kernel's send-buffer auto-tuning
+SEND_BUFFER = 32 * 1024
+
+
+def unacked_bytes(sock: Any) -> int:
+    """Bytes written to a TCP socket that its peer has not acknowledged (Linux SIOCOUTQ);
+    0 where the platform cannot tell."""
+    try:
+        raw = fcntl.ioctl(sock.fileno(), termios.TIOCOUTQ, b"\0\0\0\0")
+    except (OSError, ValueError):
+        return 0
+    return int(struct.unpack("i", raw)[0])
 
 
 def pdu_length_ok(pdu: bytes) -> bool:
@@ -197,12 +218,38 @@ class _Handler(ServerRequestHandler):
         self._close_when_done = False
         self._write_paused = False
         self._read_paused = False
+        self._sock: Any = None
+        self.sent_bytes = 0  # answers handed to the transport
+        self.last_delivery = time.monotonic()  # last time the client took answers, or owed none
+        self._delivered = 0
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         super().connection_made(transport)
         peer = transport.get_extra_info("peername")
         self.peer = f"{peer[0]}:{peer[1]}" if peer else "?"
+        self._sock = transport.get_extra_info("socket")
+        if self._sock is not None:
+            with contextlib.suppress(OSError):
+                self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
         self.server.on_connection(self)
+
+    def send(self, data: bytes, addr: tuple[Any, ...] | None = None) -> None:
+        if self.transport:
+            self.sent_bytes += len(data)
+        super().send(data, addr)
+
+    def delivery_stalled(self, now: float, timeout_s: float) -> bool:
+        """Whether answers are owed and the client took none of them for ``timeout_s``."""
+        transport = self.transport
+        if not isinstance(transport, asyncio.WriteTransport) or self._sock is None:
+            return False
+        owed = transport.get_write_buffer_size() + unacked_bytes(self._sock)
+        delivered = self.sent_bytes - owed
+        if owed == 0 or delivered != self._delivered:
+            self._delivered = delivered
+            self.last_delivery = now
+            return False
+        return now - self.last_delivery > timeout_s
 
     def callback_disconnected(self, exc: Exception | None) -> None:
         self._pending.clear()
@@ -352,6 +399,7 @@ class GuardedTcpServer(ModbusTcpServer):
         self.idle_timeout_s = idle_timeout_s
         self.refused_connections = 0
         self.idle_closed = 0
+        self.stalled_closed = 0  # connections aborted because their client read no answers
         self._reaper: asyncio.Task[None] | None = None
         self._listener: Any = None
 
@@ -420,16 +468,29 @@ class GuardedTcpServer(ModbusTcpServer):
             await asyncio.sleep(period)
             now = time.monotonic()
             for handler in list(self.active_connections.values()):
-                if isinstance(handler, _Handler) and now - handler.last_rx > self.idle_timeout_s:
+                if not isinstance(handler, _Handler):
+                    continue
+                if now - handler.last_rx > self.idle_timeout_s:
                     self.idle_closed += 1
-                    log.info(
-                        "Modbus: closed connection from %s: idle for more than %g s",
-                        handler.peer,
-                        self.idle_timeout_s,
-                    )
-                    transport = handler.transport
-                    handler.close()
-                    if isinstance(transport, asyncio.WriteTransport):
-                        # close() would keep the socket until a client that does not read
-                        # took its unsent answers
-                        transport.abort()
+                    why = "idle"
+                elif handler.delivery_stalled(now, self.idle_timeout_s):
+                    self.stalled_closed += 1
+                    why = "reading none of its answers"
+                else:
+                    continue
+                log.info(
+                    "Modbus: closed connection from %s: %s for more than %g s",
+                    handler.peer,
+                    why,
+                    self.idle_timeout_s,
+                )
+                self._abort(handler)
+
+    @staticmethod
+    def _abort(handler: _Handler) -> None:
+        transport = handler.transport
+        handler.close()
+        if isinstance(transport, asyncio.WriteTransport):
+            # close() would keep the socket until a client that does not read took its
+            # unsent answers
+            transport.abort()
