@@ -109,6 +109,17 @@ def stop_on_signals(stop: threading.Event) -> Iterator[None]:
             signal.signal(s, h)
 
 
+@contextlib.contextmanager
+def switch_interval(seconds: float) -> Iterator[None]:
+    """``sys.setswitchinterval(seconds)`` while inside; the interval it replaced after."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(seconds)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(old)
+
+
 class Runtime:
     """Engine + I/O + comm servers, started and stopped together."""
 
@@ -122,11 +133,16 @@ class Runtime:
         """Run until ``duration_s`` of engine time passed, SIGINT/SIGTERM, or ``stop()``."""
         engine = self.engine
         comm = CommThread(self.servers) if self.servers else None
+        # the servers share the GIL with the scan here: switch threads more often while
+        # they run (a process-wide setting, given back when the run ends)
+        scoped = switch_interval(0.0005) if comm is not None else contextlib.nullcontext()
         engine.start()
+        with scoped:
+            self._run(engine, comm, duration_s)
+
+    def _run(self, engine: ScanEngine, comm: CommThread | None, duration_s: float | None) -> None:
         try:
             if comm is not None:
-                # the servers share the GIL with the scan here: switch threads more often
-                sys.setswitchinterval(0.0005)
                 comm.start()
             log.info(
                 "running %s: %d task(s), %d tag(s)",

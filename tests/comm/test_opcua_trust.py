@@ -14,6 +14,7 @@ from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from cryptography.x509.oid import ExtendedKeyUsageOID
 
 from plc_runtime.comm.opcua.security import OpcuaSecurityError
+from plc_runtime.comm.opcua.trust import VALIDATOR_LOGGERS
 from plc_runtime.project.loader import loads
 from tests.comm.opcua_client_worker import ClientError, ClientProcess
 from tests.comm.opcua_support import RunningServer, running
@@ -77,13 +78,34 @@ def test_an_unknown_client_certificate_is_refused(
     rs, _ = trusted
     # a fresh self-signed certificate with the same URI: well-formed, not trusted
     with (
-        caplog.at_level(logging.WARNING, logger="plc_runtime.comm.opcua"),
+        caplog.at_level(logging.WARNING, logger="plc_runtime.comm.opcua.server"),
         pytest.raises(ClientError) as err,
     ):
         client.run("connect", rs.url, OTTO[0], OTTO[2], str(tmp_path / "stranger"))
     assert err.value.status == "BadCertificateUntrusted"
     assert f"client certificate of {CLIENT_URI}" in caplog.text
     assert "BadCertificateUntrusted" in caplog.text
+    # asyncua's traceback of the same refusal is not shown beside our line
+    assert not [r for r in caplog.records if r.name in VALIDATOR_LOGGERS]
+
+
+def test_asyncua_validator_logs_are_left_alone_outside_our_checks_and_after_stop(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Another asyncua user in the same process (a client validating a server, say) keeps
+    its validator's log while the server runs; after the server stops, the loggers are as
+    they were before it started."""
+    loggers = [logging.getLogger(name) for name in VALIDATOR_LOGGERS]
+    before = [(lg.level, list(lg.filters), lg.disabled) for lg in loggers]
+    trust = tmp_path / "trusted"
+    trust.mkdir()
+    shutil.copy(make_client_cert(tmp_path / "client"), trust / "client.der")
+    with caplog.at_level(logging.WARNING), running(secure_project(tmp_path, trusted_clients=trust)):
+        for lg in loggers:
+            lg.warning("someone else's certificate check")
+        got = [r.name for r in caplog.records if r.msg == "someone else's certificate check"]
+        assert got == list(VALIDATOR_LOGGERS)
+    assert [(lg.level, list(lg.filters), lg.disabled) for lg in loggers] == before
 
 
 def test_none_endpoint_sessions_carry_no_certificate_and_still_work(

@@ -35,7 +35,7 @@ from .publish import Publisher
 from .security import POLICIES, Credentials, OpcuaSecurityError, load_credentials
 from .session import PlcInternalServer
 from .transport import PlcUaServer
-from .trust import trusted_client_validator
+from .trust import quiet_validator_logs, trusted_client_validator
 
 __all__ = ["HISTORY_FILE", "OpcuaServer"]
 
@@ -66,6 +66,7 @@ class OpcuaServer:
         self.port = 0
         self._task: asyncio.Task[None] | None = None
         self._publish_lock = asyncio.Lock()  # one publish at a time, or an older one could win
+        self._scoped = contextlib.ExitStack()  # process-wide settings held while it runs
 
     @property
     def application_uri(self) -> str:
@@ -142,11 +143,14 @@ class OpcuaServer:
 
     async def _shutdown(self) -> None:
         server, self.server = self.server, None
-        if server is not None:
-            try:
-                await server.stop()
-            finally:
-                close_cache(server.iserver.aspace)
+        try:
+            if server is not None:
+                try:
+                    await server.stop()
+                finally:
+                    close_cache(server.iserver.aspace)
+        finally:
+            self._scoped.close()
 
     # --- building ---
 
@@ -169,6 +173,7 @@ class OpcuaServer:
             server.iserver.private_key = creds.private_key
         if st.trusted_clients is not None:
             validator, count = await trusted_client_validator(st.trusted_clients)
+            self._scoped.enter_context(quiet_validator_logs())
             server.set_certificate_validator(validator)
             if all(s == "none" for s in st.security):
                 log.warning(

@@ -9,12 +9,19 @@ and whose SubjectAltName URI is the ApplicationUri the client announces. Anythin
 refused at CreateSession with BadCertificateUntrusted (or the matching Bad code), and the
 log says whose certificate it was. The folder is read at start; restart to apply changes.
 Sessions on the None endpoint carry no certificate and are not affected.
+
+asyncua logs each refusal as a traceback at ERROR; the server logs its own one line instead.
+Only the records asyncua logs inside this server's own checks are dropped, and only while
+the server runs (``quiet_validator_logs``): other asyncua users in the process keep theirs.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import logging
-from collections.abc import Awaitable, Callable
+import threading
+from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
 
 from asyncua import ua
@@ -25,12 +32,48 @@ from cryptography import x509
 
 from .security import OpcuaSecurityError
 
-__all__ = ["CERT_SUFFIXES", "trusted_client_validator"]
+__all__ = ["CERT_SUFFIXES", "quiet_validator_logs", "trusted_client_validator"]
 
 log = logging.getLogger("plc_runtime.comm.opcua")
 
 CERT_SUFFIXES = (".der", ".pem")  # the files asyncua's TrustStore reads
 Validator = Callable[[x509.Certificate, ua.ApplicationDescription], Awaitable[None]]
+VALIDATOR_LOGGERS = ("asyncuagds.validate", "asyncua.crypto.validator")
+
+_in_our_check = contextvars.ContextVar("plc_runtime_opcua_trust_check", default=False)
+
+
+class _OurChecks(logging.Filter):
+    """Drops what asyncua logs while one of our validators runs (we log the refusal)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not _in_our_check.get()
+
+
+_FILTER = _OurChecks()
+_filter_lock = threading.Lock()
+_filter_users = 0
+
+
+@contextlib.contextmanager
+def quiet_validator_logs() -> Iterator[None]:
+    """While inside, asyncua's validator loggers drop the records of our own checks.
+
+    Counted, so that several servers in one process can overlap."""
+    global _filter_users
+    with _filter_lock:
+        if _filter_users == 0:
+            for name in VALIDATOR_LOGGERS:
+                logging.getLogger(name).addFilter(_FILTER)
+        _filter_users += 1
+    try:
+        yield
+    finally:
+        with _filter_lock:
+            _filter_users -= 1
+            if _filter_users == 0:
+                for name in VALIDATOR_LOGGERS:
+                    logging.getLogger(name).removeFilter(_FILTER)
 
 
 def _subject(cert: x509.Certificate) -> str:
@@ -72,11 +115,10 @@ async def trusted_client_validator(folder: Path) -> tuple[Validator, int]:
         CertificateValidatorOptions.TRUSTED_VALIDATION | CertificateValidatorOptions.PEER_CLIENT,
         store,
     )
-    # its own log of a refusal is a traceback at ERROR: ours below says it in one line
-    logging.getLogger("asyncuagds.validate").setLevel(logging.CRITICAL)
-    logging.getLogger("asyncua.crypto.validator").setLevel(logging.CRITICAL)
 
     async def validate(cert: x509.Certificate, app: ua.ApplicationDescription) -> None:
+        # asyncua's log of a refusal is a traceback at ERROR: ours below says it in one line
+        token = _in_our_check.set(True)
         try:
             await checker.validate(cert, app)
         except ServiceError as exc:
@@ -91,5 +133,7 @@ async def trusted_client_validator(folder: Path) -> tuple[Validator, int]:
                 folder,
             )
             raise
+        finally:
+            _in_our_check.reset(token)
 
     return validate, len(files)
