@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 
 from ..image.tags import ProcessImage
 from ..program.api import NoParams
+from ..program.params import suggest
 
 
 class IODriver:
@@ -63,7 +64,8 @@ DRIVERS: dict[str, str] = {
 def resolve_driver(name: str) -> type[IODriver]:
     ref = DRIVERS.get(name)
     if ref is None:
-        raise LookupError(f"unknown I/O driver '{name}'; use one of {', '.join(DRIVERS)}")
+        near = suggest(name, DRIVERS) if isinstance(name, str) else ""
+        raise LookupError(f"unknown I/O driver '{name}': use one of {', '.join(DRIVERS)}{near}")
     module_name, _, cls_name = ref.partition(":")
     try:
         module = importlib.import_module(module_name)

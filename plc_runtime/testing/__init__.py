@@ -11,8 +11,13 @@
         assert abs(plc.read("spray.flow_pv") - 6.0) < 0.05
 
 The harness loads a project, runs the engine on a ``VirtualClock`` with the project's I/O
-driver (or another: ``driver="none"``, ``"stub"``, ``"sim"`` or an ``IODriver`` instance),
-and never starts network servers. ``read`` returns what a client would see (the last
+driver (or another: ``driver="none"``, ``"stub"``, ``"sim"``, ``"sim_paper"`` or an
+``IODriver`` instance), and never starts network servers. ``driver_params`` are the
+driver's ``io.params`` as a project file would give them, checked the same way (a driver
+other than the project's gets its defaults without them; ``"stub"`` has none for its tags)::
+
+    PlcHarness(cfg, driver="stub", driver_params={"pv_tag": "loop.pv", "cv_tag": "loop.cv"})
+ ``read`` returns what a client would see (the last
 published snapshot); ``force`` sets a tag in the live image directly, for inputs of a
 project with no plant. With pytest, the ``plc_harness`` fixture builds harnesses whose
 retain files go to the test's temporary folder.
@@ -20,6 +25,7 @@ retain files go to the test's temporary folder.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -28,11 +34,48 @@ import numpy as np
 
 from ..image.tags import Snapshot, WriteTicket
 from ..io import IODriver, resolve_driver
+from ..program.params import Error, build_params
 from ..project.loader import PlcConfig, load, with_overrides
 from ..scan.clock import VirtualClock
 from ..scan.engine import ScanEngine
 
-__all__ = ["PlcHarness"]
+__all__ = ["HarnessError", "PlcHarness"]
+
+
+class HarnessError(ValueError):
+    """A harness asked for something the project cannot give (a driver's parameters)."""
+
+
+def _explain(errors: list[Error]) -> str:
+    return "; ".join(
+        f"{'.'.join(str(k) for k in path)}: {msg}" if path else msg for path, msg in errors
+    )
+
+
+def with_driver(cfg: PlcConfig, name: str | None, params: Mapping[str, object] | None) -> PlcConfig:
+    """``cfg`` with I/O driver ``name`` (None: the project's) and ``params`` (its io.params)."""
+    name = cfg.io.driver if name is None else name
+    if params is None and name == cfg.io.driver:
+        return cfg
+    cls = resolve_driver(name)
+    built, errors = build_params(cls.Params, {} if params is None else dict(params))
+    if errors and params is None:
+        needed = [
+            f.name
+            for f in dataclasses.fields(cls.Params)
+            if f.init
+            and f.default is dataclasses.MISSING
+            and f.default_factory is dataclasses.MISSING
+        ]
+        example = ", ".join(f"{n!r}: ..." for n in needed)
+        raise HarnessError(
+            f"I/O driver {name!r} needs parameters the project does not give it "
+            f"({_explain(errors)}); pass them: PlcHarness(..., driver={name!r}, "
+            f"driver_params={{{example}}})"
+        )
+    if errors:
+        raise HarnessError(f"driver_params of I/O driver {name!r}: {_explain(errors)}")
+    return replace(cfg, io=replace(cfg.io, driver=name, cls=cls, params=built))
 
 
 class PlcHarness:
@@ -41,16 +84,21 @@ class PlcHarness:
         config: PlcConfig | str | Path,
         *,
         driver: IODriver | str | None = None,
+        driver_params: Mapping[str, object] | None = None,
         data_dir: str | Path | None = None,
         retain: bool | None = None,
     ) -> None:
         cfg = config if isinstance(config, PlcConfig) else load(config)
         if data_dir is not None:
             cfg = with_overrides(cfg, data_dir=Path(data_dir))
-        if isinstance(driver, str):
-            cls = resolve_driver(driver)
-            params = cfg.io.params if driver == cfg.io.driver else cls.Params()
-            cfg = replace(cfg, io=replace(cfg.io, driver=driver, cls=cls, params=params))
+        if isinstance(driver, IODriver):
+            if driver_params is not None:
+                raise TypeError(
+                    "driver_params go with a driver name; an IODriver instance already has "
+                    "its params"
+                )
+        else:
+            cfg = with_driver(cfg, driver, driver_params)
             driver = None
         self.config = cfg
         self.clock = VirtualClock()
