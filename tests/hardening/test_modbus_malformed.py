@@ -133,6 +133,12 @@ def set_known_values(port: int, regs: list[int]) -> None:
         assert not c.write_coils(0, list(COILS), device_id=1).isError()
 
 
+def set_up(snap: Snapshot) -> bool:
+    """Whether the writes of ``set_known_values`` reached the image (the coils come last)."""
+    coils = tuple(snap[f"rw.flag{k}"] for k in range(len(COILS)))
+    return snap["rw.limited"] == 7 and coils == COILS
+
+
 def check_max_connections(port: int, spec: MapSpec) -> None:
     """max_connections connections all served, and one more refused: nothing leaked."""
     conns = []
@@ -180,7 +186,7 @@ def test_malformed_flood_against_the_split_runtime(tmp_path: Path) -> None:
         read = reader.latest
         regs = type_registers()
         set_known_values(port, regs)
-        wait_for(lambda: read()["rw.limited"] == 7, 5, "the setup writes")
+        wait_for(lambda: set_up(read()), 5, "the setup writes")
         time.sleep(0.5)  # past start-up, whose first cycles may run late
         before_snap = read()
         before = user_values(cfg, before_snap)
@@ -450,7 +456,7 @@ def test_a_short_flood_in_process_leaves_no_connection_and_is_counted(
     assert server.port is not None and server.tcp is not None
     regs = type_registers()
     set_known_values(server.port, regs)
-    wait_for(lambda: rt.engine.snapshot()["rw.limited"] == 7, 5, "the setup writes")
+    wait_for(lambda: set_up(rt.engine.snapshot()), 5, "the setup writes")
     before = user_values(rt.config, rt.engine.snapshot())
     res = run_flood(map_spec(rt.config, server.port, regs), workers=2, frames_each=600,
                     seed=9100, good_address=LIMITED)
