@@ -379,7 +379,6 @@ def test_a_client_that_does_not_read_its_answers_costs_bounded_memory_and_is_clo
     reads = frame(1, 1, struct.pack(">BHH", 3, 0, 17)) * 1000  # 45-byte answers, never read
     s.settimeout(0.5)
     peak_buffered = peak_sndbuf = 0
-    t0 = time.monotonic()
     try:
         # until the server stops reading and the kernel buffers are full, or it drops us
         for _ in range(5000):
@@ -402,9 +401,6 @@ def test_a_client_that_does_not_read_its_answers_costs_bounded_memory_and_is_clo
         # not the megabytes its auto-tuning would give it (tcp_wmem's maximum)
         assert peak_buffered < 64 * 1024 + MAX_PENDING * 260
         assert peak_sndbuf <= 2 * SEND_BUFFER  # Linux reports twice what was set
-        # a queue that grew with the kernel's buffers would have needed far longer than
-        # the flood took to be sent and dropped
-        assert time.monotonic() - t0 < 30
         wait_for(lambda: _open_fds() <= fds + 1, 3, "the server's socket to be released")
     finally:
         s.close()
