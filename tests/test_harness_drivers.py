@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plc_runtime.config import PlcConfig, load, loads
 
 from plc_runtime.io import DRIVERS, NullDriver
 from plc_runtime.io.sim import SimDriver
 from plc_runtime.io.sim_paper import PaperPlantDriver
 from plc_runtime.io.stub import FirstOrderStub
 from plc_runtime.program import NoParams
+from plc_runtime.project.loader import PlcConfig, load, loads
 from plc_runtime.testing import HarnessError, PlcHarness
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,9 +15,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from plc_runtime.config import PlcConfig, with_overrides
-from plc_runtime.runtime import Runtime
 
+from plc_runtime.project.loader import PlcConfig, with_overrides
+from plc_runtime.runner.runtime import Runtime
 from tests.comm.modbus_support import load_project, types_yaml
 
 OURS = 0.0042  # an interval nobody else uses, so a leak cannot go unnoticed

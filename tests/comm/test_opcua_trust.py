@@ -78,7 +78,7 @@ def test_an_unknown_client_certificate_is_refused(
     rs, _ = trusted
     # a fresh self-signed certificate with the same URI: well-formed, not trusted
     with (
-        caplog.at_level(logging.WARNING, logger="plc_runtime.comm.opcua.server"),
+        caplog.at_level(logging.WARNING, logger="plc_runtime.comm.opcua"),
         pytest.raises(ClientError) as err,
     ):
         client.run("connect", rs.url, OTTO[0], OTTO[2], str(tmp_path / "stranger"))
