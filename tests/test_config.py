@@ -179,3 +179,26 @@ def test_each_missing_key_is_reported_once() -> None:
         (1, 1, "missing required key 'tasks'"),
         (1, 1, "missing required key 'tags'"),
     ]
+
+
+def test_every_error_is_reported_even_beside_a_missing_key_or_a_reserved_name() -> None:
+    """A missing required key does not hide an undeclared program in the same task, and a
+    tag with a reserved name still has its range checked (issue 19, 4.1)."""
+    text = (
+        "tasks:\n"
+        "  - {name: main, programs: [x, nope]}\n"          # no interval_ms; 'nope' undeclared
+        "programs:\n"
+        "  - {name: x, class: 'nosuch:Prog'}\n"
+        "tags:\n"
+        "  - {name: plc.mine, type: REAL, range: [10, 0]}\n"  # reserved prefix AND reversed
+    )
+    with pytest.raises(ConfigError) as exc:
+        loads(text, filename="p.yaml")
+    got = [str(i) for i in exc.value.issues]
+    # columns counted by hand from the text above
+    assert got[0] == "p.yaml:2:5: tasks[0]: missing required key 'interval_ms'"
+    assert got[1] == "p.yaml:2:32: tasks[0].programs[1]: no program named 'nope' in 'programs'"
+    assert got[2].startswith("p.yaml:4:22: programs[0].class: no program module 'nosuch'")
+    assert got[3].startswith("p.yaml:6:12: tags[0].name: 'plc.mine': the prefixes plc. and task.")
+    assert got[4] == "p.yaml:6:41: tags[0].range: range low 10 is above high 0; write [low, high]"
+    assert len(got) == 5

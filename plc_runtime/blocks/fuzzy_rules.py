@@ -11,8 +11,9 @@ file can write it the way the paper prints it::
 
 Set names are NB NM NS ZO PS PM PB; ``0``, ``Z`` and ``ZE`` are accepted for ZO.
 
-``PAPER_RULES`` is Table 1 of Mustak et al. as printed, with the one erratum of
-PAPER_NOTES.md fixed: the cell EC = NS, E = NM reads "PM,NM,B"; its ΔKd is NB.
+``PAPER_RULES`` is Table 1 of Mustak et al. as printed, with its one erratum fixed: the cell
+EC = NS, E = NM reads "PM,NM,B", which names no set; the classic table has NB there for
+ΔKd, so we read it as PM,NM,NB.
 ``CLASSIC_RULES`` is the standard fuzzy self-tuning PID table the paper's one derives from
 (usually printed with rows E; here transposed to rows EC). The two agree in every cell but
 two, both in the EC = PM row, which the paper prints as
@@ -130,7 +131,7 @@ PAPER_RULES = RuleTable(
     kd=(
         "PS PS ZO ZO ZO PB PB",
         "NS NS NS NS ZO NS PM",
-        "NB NB NM NS ZO PS PM",  # E = NM: the paper prints "B"; read NB (PAPER_NOTES.md)
+        "NB NB NM NS ZO PS PM",  # E = NM: the paper prints "B"; read NB (see above)
         "NB NM NM NS ZO PS PM",
         "NB NM NS NS ZO PS PS",
         "NM NM NS NS ZO PS PS",

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..image.tagtable import to_csv, to_markdown, to_table
+from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
 from ..project.schema import SCHEMA
 
@@ -136,13 +137,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from ..scan.engine import ScanEngine
-
     cfg = load_or_report(args.config)
     if cfg is None:
         return 2
     try:  # binding programs and the driver finds handles to undeclared tags
-        ScanEngine(cfg, retain=False)
+        validate(cfg)
     except ConfigError as exc:
         for issue in exc.issues:
             print(issue, file=sys.stderr)

@@ -32,6 +32,13 @@ class IODriver:
     def __init__(self, params: Any) -> None:
         self.params = params
 
+    @classmethod
+    def for_check(cls, params: Any) -> IODriver:
+        """A driver to bind against a scratch image in ``plc-runtime check``. The built-in
+        drivers hold nothing when built, so this is the driver itself; a driver that opens
+        hardware in ``__init__`` overrides it with one that does not."""
+        return cls(params)
+
     def bind(self, image: ProcessImage) -> None:
         """Resolve handles. Called once, before the first scan."""
 

@@ -36,7 +36,7 @@ from .model import (
     Where,
     with_overrides,
 )
-from .report import article, describe
+from .report import Reporter, article, describe
 from .schema import SCHEMA
 from .tag_rules import TagRules
 from .yamlmarks import Path as YPath
@@ -80,34 +80,40 @@ def loads(text: str, filename: str = "<string>", base_dir: Path | None = None) -
     return _Loader(text, filename, base_dir or Path.cwd()).run()
 
 
-class _Loader(TagRules):
-    """The passes over one project file (the reporting is ``Reporter``'s, the tag rules
-    ``TagRules``')."""
+class _Loader:
+    """The passes over one project file, in order: YAML, schema, meaning. Every pass reports
+    into one ``Reporter``; the tag table's rules are ``TagRules``'."""
 
-    # --- passes ---
+    def __init__(self, text: str, filename: str, base_dir: Path) -> None:
+        self.text = text
+        self.base_dir = base_dir
+        self.report = Reporter(filename)
+        self.tag_rules = TagRules(self.report)
 
     def run(self) -> PlcConfig:
-        try:
-            data, self.marks, problems = load_marked(self.text)
-        except YamlSyntaxError as exc:
-            raise ConfigError([ConfigIssue(self.file, exc.line, exc.col, str(exc))]) from None
-        for (line, col), msg in problems:
-            self.issues.append(ConfigIssue(self.file, line, col, msg))
-        if not isinstance(data, dict):
-            self.issues.append(
-                ConfigIssue(
-                    self.file,
-                    1,
-                    1,
-                    "the project file must be a mapping with at least 'tasks' and 'tags'",
-                )
-            )
-            raise ConfigError(self.issues)
+        data = self.yaml_pass()
         self.schema_pass(data)
         cfg = self.semantic_pass(data)
-        if self.issues or cfg is None:
-            raise ConfigError(self.issues)
+        if self.report.issues or cfg is None:
+            raise ConfigError(self.report.issues)
         return cfg
+
+    def yaml_pass(self) -> dict[str, Any]:
+        """The file as plain data, with each value's position kept in the reporter."""
+        report = self.report
+        try:
+            data, report.marks, problems = load_marked(self.text)
+        except YamlSyntaxError as exc:
+            raise ConfigError([ConfigIssue(report.file, exc.line, exc.col, str(exc))]) from None
+        for (line, col), msg in problems:
+            report.issues.append(ConfigIssue(report.file, line, col, msg))
+        if not isinstance(data, dict):
+            report.issues.append(ConfigIssue(
+                report.file, 1, 1,
+                "the project file must be a mapping with at least 'tasks' and 'tags'",
+            ))
+            raise ConfigError(report.issues)
+        return data
 
     def schema_pass(self, data: dict[str, Any]) -> None:
         validator = Draft202012Validator(SCHEMA)
@@ -122,7 +128,7 @@ class _Loader(TagRules):
             allowed = list((e.schema.get("properties") or {}).keys())
             for k in inst:
                 if k not in allowed:
-                    self.err(
+                    self.report.err(
                         (*path, k),
                         f"unknown key '{k}'{suggest(k, allowed)} "
                         f"(allowed here: {', '.join(allowed)})",
@@ -132,20 +138,20 @@ class _Loader(TagRules):
         if kind == "required" and isinstance(inst, dict):
             for r in e.validator_value:
                 if r not in inst:
-                    self.err(path, f"missing required key '{r}'")
+                    self.report.err(path, f"missing required key '{r}'")
             return
         if kind == "type":
             want = e.validator_value
             want_s = " or ".join(want) if isinstance(want, list) else want
-            self.err(path, f"must be {article(want_s)}, not {describe(inst)}")
+            self.report.err(path, f"must be {article(want_s)}, not {describe(inst)}")
             return
         if kind == "enum":
             opts = [str(o) for o in e.validator_value]
             hint = suggest(str(inst), opts) if isinstance(inst, str) else ""
-            self.err(path, f"{inst!r} is not allowed{hint}; use one of {', '.join(opts)}")
+            self.report.err(path, f"{inst!r} is not allowed{hint}; use one of {', '.join(opts)}")
             return
         if kind == "pattern":
-            self.err(
+            self.report.err(
                 path,
                 f"'{inst}' is not a valid name: use letters, digits and '_', "
                 "starting with a letter (tags may be dotted: area.name)",
@@ -158,15 +164,15 @@ class _Loader(TagRules):
                 "maximum": "at most",
                 "exclusiveMaximum": "less than",
             }[kind]
-            self.err(path, f"{inst!r} is out of bounds: must be {rel} {e.validator_value}")
+            self.report.err(path, f"{inst!r} is out of bounds: must be {rel} {e.validator_value}")
             return
         if kind in ("minItems", "maxItems") and path and path[-1] == "range":
-            self.err(path, "range must be a list of two numbers: [low, high]")
+            self.report.err(path, "range must be a list of two numbers: [low, high]")
             return
         if kind == "minItems":
-            self.err(path, f"must list at least {e.validator_value} item(s)")
+            self.report.err(path, f"must list at least {e.validator_value} item(s)")
             return
-        self.err(path, e.message)
+        self.report.err(path, e.message)
 
     # --- semantic checks ---
 
@@ -175,22 +181,26 @@ class _Loader(TagRules):
         modbus = self.build_modbus(data.get("comm", {}).get("modbus") or {})
         opcua = self.build_opcua(data.get("comm", {}).get("opcua") or {}, project)
         programs = self.build_programs(data.get("programs") or [])
-        tasks = self.build_tasks(data.get("tasks") or [], {p.name for p in programs})
-        tags = self.build_tags(data.get("tags") or [])
+        # names declared in 'programs', loaded or not: a task naming a program whose class
+        # failed to load is not told the program does not exist
+        declared = {d["name"] for d in data.get("programs") or []
+                    if isinstance(d, dict) and isinstance(d.get("name"), str)}
+        tasks = self.build_tasks(data.get("tasks") or [], declared)
+        tags = self.tag_rules.build_tags(data.get("tags") or [])
         system = system_tag_specs(
             [t.name for t in tasks], project.modbus_register_base, project.modbus_coil_base
         )
         all_tags = tags + system
-        self.check_modbus_map(all_tags, modbus)
-        self.check_opcua_paths(all_tags)
+        self.tag_rules.check_modbus_map(all_tags, modbus)
+        self.tag_rules.check_opcua_paths(all_tags)
         instances = self.build_instances(
-            data.get("instances") or [], {t.name for t in all_tags}, {p.name for p in programs}
+            data.get("instances") or [], {t.name for t in all_tags}, declared
         )
         io = self.build_io(data.get("io") or {})
-        if self.issues or io is None:
+        if self.report.issues or io is None:
             return None
         return PlcConfig(
-            path=Path(self.file),
+            path=Path(self.report.file),
             project=project,
             io=io,
             tasks=tuple(tasks),
@@ -199,11 +209,11 @@ class _Loader(TagRules):
             opcua=opcua,
             tags=tuple(all_tags),
             instances=tuple(instances),
-            tag_where=self.tag_where,
+            tag_where=self.tag_rules.tag_where,
         )
 
     def build_project(self, d: dict[str, Any]) -> ProjectSettings:
-        if self.is_bad(("project",)):
+        if self.report.is_bad(("project",)):
             return ProjectSettings()
         st = d.get("system_tags") or {}
         data_dir = Path(d.get("data_dir", ".plc-data"))
@@ -220,14 +230,14 @@ class _Loader(TagRules):
 
     def build_modbus(self, d: dict[str, Any]) -> ModbusSettings:
         base: YPath = ("comm", "modbus")
-        if self.is_bad(base):
+        if self.report.is_bad(base):
             return ModbusSettings()
         host = d.get("host", "127.0.0.1")
         if host != "localhost":
             try:
                 ipaddress.ip_address(host)
             except ValueError:
-                self.err(
+                self.report.err(
                     (*base, "host"),
                     f"'{host}' is not an IP address; use 127.0.0.1 "
                     "(local only, the default) or 0.0.0.0 (all interfaces)",
@@ -237,7 +247,7 @@ class _Loader(TagRules):
 
     def build_opcua(self, d: dict[str, Any], project: ProjectSettings) -> OpcuaSettings:
         base: YPath = ("comm", "opcua")
-        if self.is_bad(base):
+        if self.report.is_bad(base):
             return OpcuaSettings()
         endpoint = d.get("endpoint", OpcuaSettings.endpoint)
         try:  # urlparse itself refuses some strings (an unbalanced "[" of an IPv6 host)
@@ -247,7 +257,7 @@ class _Loader(TagRules):
         except ValueError:
             port_ok = host_ok = False
         if not host_ok or not port_ok:
-            self.err(
+            self.report.err(
                 (*base, "endpoint"),
                 f"'{endpoint}' is not an OPC UA endpoint; write "
                 "opc.tcp://HOST:PORT/PATH, e.g. opc.tcp://127.0.0.1:4840/plc",
@@ -256,10 +266,10 @@ class _Loader(TagRules):
         seen: set[str] = set()
         for i, u in enumerate(d.get("users") or []):
             if u["name"] in seen:
-                self.err((*base, "users", i, "name"), f"user '{u['name']}' is listed twice")
+                self.report.err((*base, "users", i, "name"), f"user '{u['name']}' is listed twice")
             seen.add(u["name"])
             if not u["password_hash"].startswith(("scrypt$", "pbkdf2_sha256$")):
-                self.err(
+                self.report.err(
                     (*base, "users", i, "password_hash"),
                     "not a password hash made by "
                     "`plc-runtime user add` (plain passwords are never stored)",
@@ -290,11 +300,11 @@ class _Loader(TagRules):
         seen: dict[str, int] = {}
         for i, d in enumerate(items):
             path: YPath = ("programs", i)
-            if self.is_bad(path):
+            if self.report.is_bad(path):
                 continue
             name = d["name"]
             if name in seen:
-                self.err(
+                self.report.err(
                     (*path, "name"),
                     f"program '{name}' is declared twice (first as programs[{seen[name]}])",
                 )
@@ -303,19 +313,19 @@ class _Loader(TagRules):
             try:
                 cls = resolve_program_class(d["class"], self.base_dir)
             except LookupError as exc:
-                self.err((*path, "class"), str(exc))
+                self.report.err((*path, "class"), str(exc))
                 continue
             except Exception as exc:  # a broken module: say what broke, do not crash
-                self.err(
+                self.report.err(
                     (*path, "class"), f"loading '{d['class']}' raised {type(exc).__name__}: {exc}"
                 )
                 continue
             params, errors = build_params(cls.Params, d.get("params") or {})
             for sub, msg in errors:
-                self.err((*path, "params", *sub), msg, key=bool(sub))
+                self.report.err((*path, "params", *sub), msg, key=bool(sub))
             if errors:
                 continue
-            out.append(ProgramSpec(name, d["class"], cls, params, self.where(path)))
+            out.append(ProgramSpec(name, d["class"], cls, params, self.report.where(path)))
         return out
 
     def build_tasks(self, items: list[Any], program_names: set[str]) -> list[TaskSpec]:
@@ -324,11 +334,14 @@ class _Loader(TagRules):
         owner: dict[str, str] = {}
         for i, d in enumerate(items):
             path: YPath = ("tasks", i)
-            if self.is_bad(path):
+            if self.report.is_bad(path):
+                # a task with a structural error still has its program names checked
+                if isinstance(d, dict) and not self.report.is_bad_within((*path, "programs")):
+                    self.check_task_programs(path, d.get("programs"), program_names, {})
                 continue
             name = d["name"]
             if name in seen:
-                self.err(
+                self.report.err(
                     (*path, "name"),
                     f"task '{name}' is declared twice (first as tasks[{seen[name]}])",
                 )
@@ -336,24 +349,12 @@ class _Loader(TagRules):
             seen[name] = i
             interval = float(d["interval_ms"])
             if interval < 0.1:
-                self.err(
+                self.report.err(
                     (*path, "interval_ms"),
                     f"{interval} ms is too short; the shortest cycle is 0.1 ms",
                 )
             progs = d.get("programs") or []
-            for j, p in enumerate(progs):
-                if p not in program_names and not self.is_bad(("programs",)):
-                    self.err(
-                        (*path, "programs", j),
-                        f"no program named '{p}' in 'programs'{suggest(p, program_names)}",
-                    )
-                elif p in owner:
-                    self.err(
-                        (*path, "programs", j),
-                        f"program '{p}' already runs in task "
-                        f"'{owner[p]}'; a program instance runs in one task",
-                    )
-                owner.setdefault(p, name)
+            self.check_task_programs(path, progs, program_names, owner, name)
             out.append(
                 TaskSpec(
                     name=name,
@@ -362,10 +363,32 @@ class _Loader(TagRules):
                     watchdog_ms=float(d.get("watchdog_ms", max(150.0, interval))),
                     overrun=d.get("overrun", "skip"),
                     priority=d.get("priority", 50),
-                    where=self.where(path),
+                    where=self.report.where(path),
                 )
             )
         return out
+
+    def check_task_programs(self, path: YPath, progs: object, program_names: set[str],
+                            owner: dict[str, str], task: str = "") -> None:
+        """Each program a task names must be declared, and run in no other task."""
+        if not isinstance(progs, list):
+            return
+        for j, p in enumerate(progs):
+            if not isinstance(p, str):
+                continue
+            if p not in program_names:
+                self.report.err(
+                    (*path, "programs", j),
+                    f"no program named '{p}' in 'programs'{suggest(p, program_names)}",
+                )
+            elif p in owner:
+                self.report.err(
+                    (*path, "programs", j),
+                    f"program '{p}' already runs in task "
+                    f"'{owner[p]}'; a program instance runs in one task",
+                )
+            if task:
+                owner.setdefault(p, task)
 
     def build_instances(
         self, items: list[Any], tag_names: set[str], program_names: set[str]
@@ -374,21 +397,21 @@ class _Loader(TagRules):
         seen: set[str] = set()
         for i, d in enumerate(items):
             path: YPath = ("instances", i)
-            if self.is_bad(path):
+            if self.report.is_bad(path):
                 continue
             if d["name"] in seen:
-                self.err((*path, "name"), f"instance '{d['name']}' is declared twice")
+                self.report.err((*path, "name"), f"instance '{d['name']}' is declared twice")
                 continue
             seen.add(d["name"])
             prog = d.get("program", "")
-            if prog and prog not in program_names and not self.is_bad(("programs",)):
-                self.err(
+            if prog and prog not in program_names:
+                self.report.err(
                     (*path, "program"), f"no program named '{prog}'{suggest(prog, program_names)}"
                 )
             ok = True
             for pin, tag in d["pins"].items():
                 if tag not in tag_names:
-                    self.err(
+                    self.report.err(
                         (*path, "pins", pin),
                         f"pin {pin}: no tag named '{tag}'{suggest(tag, tag_names)}",
                     )
@@ -401,24 +424,24 @@ class _Loader(TagRules):
                         prog,
                         d.get("description", ""),
                         tuple(d["pins"].items()),
-                        self.where(path),
+                        self.report.where(path),
                     )
                 )
         return out
 
     def build_io(self, d: dict[str, Any]) -> IoSpec | None:
         path: YPath = ("io",)
-        if self.is_bad(path):
+        if self.report.is_bad(path):
             return None
         name = d.get("driver", "none")
         try:
             cls = resolve_driver(name)
         except LookupError as exc:
-            self.err((*path, "driver"), str(exc))
+            self.report.err((*path, "driver"), str(exc))
             return None
         params, errors = build_params(cls.Params, d.get("params") or {})
         for sub, msg in errors:
-            self.err((*path, "params", *sub), msg, key=bool(sub))
+            self.report.err((*path, "params", *sub), msg, key=bool(sub))
         if errors:
             return None
-        return IoSpec(name, cls, params, self.where(path))
+        return IoSpec(name, cls, params, self.report.where(path))

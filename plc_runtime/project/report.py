@@ -1,9 +1,7 @@
 """How the project loader reports problems: each one as ``FILE:LINE:COL: message`` at the
-YAML node it is about, all of them collected in one pass (see ``config.py``)."""
+YAML node it is about, all of them collected in one pass (see ``loader.py``)."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 from .model import ConfigIssue, Where
 from .yamlmarks import Marks
@@ -21,12 +19,12 @@ def _fmt_path(path: YPath) -> str:
 
 class Reporter:
     """Collects the issues of one file; ``bad`` remembers where errors were, so that later
-    checks do not pile consequences on top of a reported problem."""
+    checks do not pile consequences on top of a reported problem. ``marks`` (where each
+    value stood in the file) are set once the YAML is read. One reporter is passed to every
+    pass over the file."""
 
-    def __init__(self, text: str, filename: str, base_dir: Path) -> None:
-        self.text = text
+    def __init__(self, filename: str) -> None:
         self.file = filename
-        self.base_dir = base_dir
         self.issues: list[ConfigIssue] = []
         self.marks = Marks()
         self.bad: set[YPath] = set()
@@ -49,6 +47,11 @@ class Reporter:
         """True if an error was reported at, above or below ``path``."""
         n = len(path)
         return any(b[:n] == path or path[: len(b)] == b for b in self.bad)
+
+    def is_bad_within(self, path: YPath) -> bool:
+        """True if an error was reported at or below ``path`` (not above it)."""
+        n = len(path)
+        return any(b[:n] == path for b in self.bad)
 
 
 def article(word: str) -> str:

@@ -1,5 +1,6 @@
 """The loader's rules for the tag table: names, types, values in range, the Modbus map
-(tables, addresses, overlaps) and OPC UA paths. A mixin of ``config._Loader``."""
+(tables, addresses, overlaps) and OPC UA paths. The loader hands it the file's ``Reporter``;
+it remembers where each tag was declared (``tag_where``) for later messages."""
 
 from __future__ import annotations
 
@@ -15,36 +16,38 @@ from .yamlmarks import Path as YPath
 __all__ = ["TagRules"]
 
 
-class TagRules(Reporter):
+class TagRules:
+    def __init__(self, report: Reporter) -> None:
+        self.report = report
+        self.tag_where: dict[str, Where] = {}
+        self.tag_paths: dict[str, YPath] = {}
+
     def build_tags(self, items: list[Any]) -> list[TagSpec]:
         out: list[TagSpec] = []
         seen: dict[str, int] = {}
-        self.tag_where: dict[str, Where] = {}
-        self.tag_paths: dict[str, YPath] = {}
         for i, d in enumerate(items):
             path: YPath = ("tags", i)
-            if self.is_bad(path):
+            if self.report.is_bad(path):
                 continue
             name = d["name"]
             if name in seen:
-                self.err(
+                self.report.err(
                     (*path, "name"),
                     f"duplicate tag name '{name}' (first declared on "
-                    f"line {self.marks.at(('tags', seen[name]))[0]})",
+                    f"line {self.report.marks.at(('tags', seen[name]))[0]})",
                 )
                 continue
             seen[name] = i
             if name.startswith(RESERVED_PREFIXES):
-                self.err(
+                self.report.err(
                     (*path, "name"),
                     f"'{name}': the prefixes plc. and task. are "
                     "reserved for the runtime's own tags",
                 )
-                continue
-            spec = self.build_tag(d, path)
-            if spec is not None:
+            spec = self.build_tag(d, path)  # its other problems are reported all the same
+            if spec is not None and not self.report.is_bad((*path, "name")):
                 out.append(spec)
-                self.tag_where[name] = self.where(path)
+                self.tag_where[name] = self.report.where(path)
                 self.tag_paths[name] = path
         return out
 
@@ -56,7 +59,7 @@ class TagRules(Reporter):
         hi: float | None = None
         if "range" in d:
             if typ is IecType.BOOL:
-                self.err((*path, "range"), "a BOOL takes no range")
+                self.report.err((*path, "range"), "a BOOL takes no range")
                 ok = False
             else:
                 bounds = []
@@ -64,12 +67,12 @@ class TagRules(Reporter):
                     try:
                         bounds.append(check_value(typ, v))
                     except ValueError_ as exc:
-                        self.err((*path, "range", j), f"range bound: {exc}")
+                        self.report.err((*path, "range", j), f"range bound: {exc}")
                         ok = False
                 if ok:
                     lo, hi = float(bounds[0]), float(bounds[1])
                     if lo > hi:
-                        self.err(
+                        self.report.err(
                             (*path, "range"),
                             f"range low {d['range'][0]} is above high {d['range'][1]}; "
                             "write [low, high]",
@@ -84,7 +87,7 @@ class TagRules(Reporter):
             try:
                 return check_value(typ, d[key], lo, hi)
             except ValueError_ as exc:
-                self.err((*path, key), f"{key} value: {exc}")
+                self.report.err((*path, key), f"{key} value: {exc}")
                 return None
 
         initial = value("initial")
@@ -105,24 +108,24 @@ class TagRules(Reporter):
             access = d.get("access", "read")
             mpath = (*path, "modbus", "table")
             if typ is IecType.BOOL and table not in ("coil", "discrete_input"):
-                self.err(
+                self.report.err(
                     mpath, f"a BOOL goes in coil (readwrite) or discrete_input (read), not {table}"
                 )
             elif typ is not IecType.BOOL and table in ("coil", "discrete_input"):
-                self.err(
+                self.report.err(
                     mpath,
                     f"a {typ} needs registers: input_register (read) or "
                     f"holding_register (readwrite), not {table}",
                 )
             elif access == "readwrite" and table in ("discrete_input", "input_register"):
-                self.err(
+                self.report.err(
                     mpath,
                     f"'{d['name']}' is readwrite but {table} is read-only for "
                     "Modbus clients; use "
                     + ("coil" if typ is IecType.BOOL else "holding_register"),
                 )
             elif access == "read" and table in ("coil", "holding_register"):
-                self.err(
+                self.report.err(
                     mpath,
                     f"'{d['name']}' is read-only but {table} is writable by "
                     "Modbus clients; use "
@@ -130,7 +133,7 @@ class TagRules(Reporter):
                     + " (or make the tag access: readwrite)",
                 )
             if mb.last > 65535:
-                self.err(
+                self.report.err(
                     (*path, "modbus", "address"),
                     f"{typ} at {address} takes "
                     f"{mb.count} registers and runs past the last address 65535",
@@ -175,7 +178,7 @@ class TagRules(Reporter):
                         if (settings.holding_mirror and pm.table != m.table)
                         else ""
                     )
-                    self.err(
+                    self.report.err(
                         (*where, "modbus", "address") if where else ("project",),
                         f"'{victim.name}' ({victim.modbus.table} "  # type: ignore[union-attr]
                         f"{victim.modbus.address}-{victim.modbus.last}) "  # type: ignore[union-attr]
@@ -191,7 +194,7 @@ class TagRules(Reporter):
         for t in tags:
             if t.opcua_path in seen:
                 where = self.tag_paths.get(t.name, ())
-                self.err(
+                self.report.err(
                     (*where, "opcua", "path"),
                     f"OPC UA path '{t.opcua_path}' is already used by '{seen[t.opcua_path]}'",
                 )

@@ -1,7 +1,11 @@
 """The process split: engine and comm servers in separate processes, under a supervisor.
 
 ``plc-runtime run`` uses it by default, so protocol load cannot steal scan time (the GIL
-makes a thread no better than sharing the event loop; see LIBRARY_NOTES.md):
+makes a thread no better than sharing the event loop). Measured on the 2-core machine with
+asyncua 2.1: a 10 ms scan loop beside an asyncua server updating 100 of 500 variables every
+100 ms, with a client monitoring all 500, woke late by p99 0.21-0.23 ms alone, 3.1 ms when
+the server shared its event loop, 2.5-3.7 ms when the server had its own thread, and
+0.23 ms when the server ran in its own process:
 
 * the **engine process** runs the scan on the real clock, owns the I/O driver and the
   retain files, publishes each snapshot into shared memory (``shm.ShmSnapshots``, a

@@ -41,7 +41,8 @@ from ..image.tags import (
     validate_writes,
 )
 from ..io import IODriver
-from ..program.api import Program, ScanContext, TagBinder
+from ..program.api import Program, ScanContext
+from ..project.binding import bind_driver, bind_task
 from ..project.loader import ConfigError, ConfigIssue, PlcConfig, TaskSpec
 from .clock import Clock, VirtualClock
 from .retain import RetainStore, RetainWriter, restore_values
@@ -132,39 +133,13 @@ class ScanEngine:
     def _bind(self) -> None:
         issues: list[ConfigIssue] = []
         for tspec in self.config.tasks:
-            programs: list[Program] = []
-            written: dict[str, Slot] = {}
-            for pname in tspec.programs:
-                pspec = self.config.program(pname)
-                binder = TagBinder(self.image, pname)
-                try:
-                    prog = pspec.cls(pname, pspec.params)
-                    prog.setup(binder)
-                except (LookupError, TypeError, ValueError) as exc:
-                    msg = str(exc) if not isinstance(exc, KeyError) else f"{exc}"
-                    issues.append(
-                        ConfigIssue(
-                            *pspec.where,
-                            f"program '{pname}': setup failed: {type(exc).__name__}: {msg}",
-                        )
-                    )
-                    continue
-                programs.append(prog)
-                written.update(binder.written)
+            programs, written = bind_task(self.config, tspec, self.image, issues)
             run = self._task_run(tspec, programs, written)
             run.state = self.plc_state
             if run.state != STATE_RUN:  # starting in STOP: outputs safe from the first image
                 self._apply_safe(run)
             self.tasks.append(run)
-        try:
-            self.driver.bind(self.image)
-        except (LookupError, TypeError, ValueError) as exc:
-            issues.append(
-                ConfigIssue(
-                    *self.config.io.where,
-                    f"io: driver '{self.config.io.driver}' cannot bind: {exc}",
-                )
-            )
+        bind_driver(self.config, self.driver, self.image, issues)
         if issues:
             raise ConfigError(issues)
         if len(self.tasks) == 1:  # the PLC's statistics are its one task's: count once,
