@@ -90,6 +90,7 @@ def register(sub: Any) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from ..runner.runtime import Runtime, ScaledClock
     from ..scan.clock import Clock, RealClock, VirtualClock
+    from ..scan.retain import RetainNotSaved
 
     cfg = load_or_report(args.config)
     if cfg is None:
@@ -129,6 +130,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             SplitRuntime(cfg).run(args.duration)
         else:
             runtime.run(args.duration)
+    except RetainNotSaved as exc:  # a clean stop that lost retained values is a failure
+        log.error("stopped, but %s", exc)
+        return 1
     except (OSError, RuntimeError, TimeoutError) as exc:
         log.error("cannot run: %s", exc)
         return 1

@@ -30,6 +30,7 @@ import multiprocessing as mp
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -41,11 +42,13 @@ from pathlib import Path
 from typing import Any
 
 from ..comm import enabled_servers
+from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from ..image.tags import Layout, ProcessImage, Snapshot, WriteRejected, WriteTicket, validate_writes
 from ..project.loader import PlcConfig
 from ..scan.clock import RealClock
 from ..scan.engine import ScanEngine
+from ..scan.retain import RetainNotSaved
 from .runtime import stop_on_signals
 from .shm import ShmSnapshots
 from .writebus import WriteInbox, WriteOutbox
@@ -67,6 +70,7 @@ def _die_with_parent(parent: int) -> None:
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2  # <sys/mman.h> on Linux
 HANG_MARGIN_S = 2.0  # see SplitRuntime.hang_limit_s
+EXIT_RETAIN_NOT_SAVED = 3  # the engine process's exit code when its final retain commit failed
 
 
 def _engine_priority() -> str:
@@ -124,6 +128,7 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
     lateness_log = os.environ.get("PLC_LATENESS_LOG")
     samples = array.array("d")
     first = eng.tasks[0] if eng.tasks else None
+    code = 0
     try:
         eng.restore()  # retained values in the image before anyone can read it
         shm.publish(eng.snapshot())
@@ -140,11 +145,17 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
             if lateness_log and run is first:
                 samples.append(run.stats.late_ms)
     finally:
-        eng.close()
-        inbox.close()
-        shm.close()
-        if lateness_log:
-            Path(lateness_log).write_bytes(samples.tobytes())
+        try:
+            eng.close()
+        except RetainNotSaved:
+            code = EXIT_RETAIN_NOT_SAVED  # close() logged which values
+        finally:
+            inbox.close()
+            shm.close()
+            if lateness_log:
+                Path(lateness_log).write_bytes(samples.tobytes())
+    if code:
+        sys.exit(code)
 
 
 class ShmGateway:
@@ -242,6 +253,7 @@ class SplitRuntime:
             + min((t.interval_ms for t in config.tasks), default=0.0) / 1000.0
             + HANG_MARGIN_S
         )
+        self.safe_state = SafeState(self.layout)
         self.engine_proc: BaseProcess | None = None
         self.comm_proc: BaseProcess | None = None
         self.ready_at: float | None = None
@@ -268,12 +280,11 @@ class SplitRuntime:
         return p
 
     def publish_fault(self) -> None:
-        """The engine is gone: show clients FAULT, with outputs at their safe values."""
+        """The engine is gone: show clients FAULT, with every output at its safe value (no
+        task runs: the whole safe state, see ``safestate``)."""
         last = self.shm.latest()
         img = ProcessImage(self.layout, bytearray(last.data))
-        for spec in self.layout.specs.values():
-            if spec.safe is not None:
-                img.set(spec.name, spec.safe)
+        self.safe_state.apply(img)
         img.set("plc.state", STATE_FAULT)
         img.set("plc.fault", True)
         for t in self.config.tasks:
@@ -323,6 +334,10 @@ class SplitRuntime:
                 self._supervise(t0, duration_s)
         finally:
             self._shutdown()
+        eng = self.engine_proc
+        if eng is not None and eng.exitcode == EXIT_RETAIN_NOT_SAVED:
+            raise RetainNotSaved({}, "the engine process could not commit them at its stop; "
+                                 "its log above names them")
 
     def _engine_hung(self) -> bool:
         """True when the engine published no scan for ``hang_limit_s`` (checked twice, a

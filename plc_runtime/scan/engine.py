@@ -29,6 +29,7 @@ from math import isfinite
 
 import numpy as np
 
+from ..image.safestate import SafeState, unowned_safe_tags
 from ..image.systags import STATE_FAULT, STATE_NAMES, STATE_RUN, STATE_STOP
 from ..image.tags import (
     Handle,
@@ -44,7 +45,7 @@ from ..io import IODriver
 from ..program.api import Program, ScanContext, TagBinder
 from ..project.loader import ConfigError, ConfigIssue, PlcConfig, TaskSpec
 from .clock import Clock, VirtualClock
-from .retain import RetainStore, RetainWriter, restore_values
+from .retain import RetainStore, RetentiveMemory, Value
 from .scanstats import DIAG_FIELDS, DiagWriter, ScanStats
 
 log = logging.getLogger("plc_runtime.scan.engine")
@@ -55,7 +56,7 @@ class TaskRun:
 
     spec: TaskSpec
     programs: list[Program]
-    safe: list[tuple[Slot, bool | int | float]]  # outputs with a declared safe value
+    safe: SafeState  # its share of the PLC's safe state: the outputs it writes
     # (item getter of a float dtype group, indices, names) of the tags the task writes
     float_outputs: list[tuple[Callable[[int], float], list[int], list[str]]]
     state: int = STATE_RUN
@@ -104,22 +105,18 @@ class ScanEngine:
         self.publishers: list[Callable[[Snapshot], None]] = []
         self.plc_stats = ScanStats()
         self._plc_diag = self._diag_writer("plc")
-        self._retain_enabled = retain
+        # retentive memory, set up at restore (None: retain off, or no tag is retained)
+        self.retain: RetentiveMemory | None = None
+        self._retain_wanted = retain and any(t.retain for t in config.tags)
         self._retain_bg = (
             not isinstance(self.clock, VirtualClock)
             if retain_in_background is None
             else retain_in_background
         )
-        self._retain_store: RetainStore | None = None
-        self._retain_writer: RetainWriter | None = None
-        self._retain_names = [t.name for t in config.tags if t.retain]
-        self._retain_last: dict[str, bool | int | float] | None = None
-        self._retain_next_ns = 0
-        self.retain_seq = 0
-        self._retain_failed = False
+        self._h_retain_error = self.image.handle("plc.retain_error", write=True)
         self._latest: Snapshot | None = None
-        # called (from the retain writer's thread) after each durable commit
-        self.on_retain_commit: Callable[[int, dict[str, bool | int | float]], None] | None = None
+        # called (from the engine's thread, at a housekeeping) after each durable commit
+        self.on_retain_commit: Callable[[int, dict[str, Value]], None] | None = None
         self.tasks: list[TaskRun] = []
         self._t0_ns = 0
         self._last_latch_ns: int | None = None
@@ -131,6 +128,7 @@ class ScanEngine:
 
     def _bind(self) -> None:
         issues: list[ConfigIssue] = []
+        all_written: set[str] = set()
         for tspec in self.config.tasks:
             programs: list[Program] = []
             written: dict[str, Slot] = {}
@@ -151,6 +149,7 @@ class ScanEngine:
                     continue
                 programs.append(prog)
                 written.update(binder.written)
+                all_written.update(binder.written)
             run = self._task_run(tspec, programs, written)
             run.state = self.plc_state
             if run.state != STATE_RUN:  # starting in STOP: outputs safe from the first image
@@ -165,6 +164,16 @@ class ScanEngine:
                     f"io: driver '{self.config.io.driver}' cannot bind: {exc}",
                 )
             )
+        if not issues:  # (a program that failed its setup wrote nothing: not a second error)
+            for name in unowned_safe_tags(self.layout.specs, all_written):
+                issues.append(
+                    ConfigIssue(
+                        *self.config.tag_where.get(name, (str(self.config.path), 0, 0)),
+                        f"tag '{name}' declares a safe value but no program writes it; safe "
+                        "is the value an output takes in STOP and FAULT: remove it, or bind "
+                        "the tag with write=True in the program that drives it",
+                    )
+                )
         if issues:
             raise ConfigError(issues)
         if len(self.tasks) == 1:  # the PLC's statistics are its one task's: count once,
@@ -175,7 +184,7 @@ class ScanEngine:
     def _task_run(
         self, tspec: TaskSpec, programs: list[Program], written: Mapping[str, Slot]
     ) -> TaskRun:
-        safe = [(s, s.spec.safe) for s in written.values() if s.spec.safe is not None]
+        safe = SafeState(self.layout, written)
         groups: dict[object, tuple[Callable[[int], float], list[int], list[str]]] = {}
         for s in written.values():
             if s.spec.type.is_float:
@@ -256,35 +265,39 @@ class ScanEngine:
             self._write_task_state(run)
 
     def close(self) -> None:
-        """Clean stop: outputs to safe values, final retain commit, driver closed."""
+        """Clean stop: outputs to safe values, final retain commit, driver closed. Raises
+        ``RetainNotSaved`` (naming the values) when the retained values cannot be committed."""
         for run in self.tasks:
             self._apply_safe(run)
         try:
             self.driver.write_outputs()
         finally:
-            self._flush_retain_final()
-            self.driver.close()
+            try:
+                if self.retain is not None:
+                    self.retain.close(self._retain_values())
+            finally:
+                self.driver.close()
 
     def _restore_retain(self) -> None:
-        if not self._retain_enabled or not self._retain_names:
+        if not self._retain_wanted:
             return
-        folder = self.config.project.data_dir
-        self._retain_store = RetainStore(folder)
-        gen = self._retain_store.load()
-        values = restore_values(gen, self.layout.specs)
-        for name, value in values.items():
-            self.image.set(name, value)
-        if gen is not None:
-            log.info(
-                "retain: restored %d value(s) from %s (seq %d)", len(values), gen.path.name, gen.seq
-            )
-        self.retain_seq = self._retain_store.seq
+        project = self.config.project
+        self.retain = RetentiveMemory(
+            RetainStore(project.data_dir),
+            [t.name for t in self.config.tags if t.retain],
+            project.retain_interval_ms * 1_000_000,
+            self.clock.wall_time,
+            background=self._retain_bg,
+            on_commit=self._on_retain_commit,
+        )
         # a cold start commits its initial values at the first housekeeping
-        self._retain_last = self._retain_values() if gen is not None else None
-        if self._retain_bg:
-            self._retain_writer = RetainWriter(
-                self._retain_store, self._on_commit, self._on_retain_error
-            )
+        for name, value in self.retain.restore(self.layout.specs).items():
+            self.image.set(name, value)
+
+    @property
+    def retain_seq(self) -> int:
+        """The sequence number of the newest committed retain generation (0: none)."""
+        return self.retain.seq if self.retain is not None else 0
 
     # --- running ---
 
@@ -425,9 +438,7 @@ class ScanEngine:
         run.next_ns = nxt
 
     def _apply_safe(self, run: TaskRun) -> None:
-        img = self.image
-        for slot, value in run.safe:
-            img.view(slot)[slot.index] = value
+        run.safe.apply(self.image)
 
     # --- states and commands ---
 
@@ -513,7 +524,6 @@ class ScanEngine:
         img = self.image
         img.set("plc.state", self.state)
         img.set("plc.fault", self.state == STATE_FAULT)
-        img.set("plc.retain_error", self._retain_failed)
         self._plc_diag.write(self.plc_stats)
 
     def _diag_writer(self, *prefixes: str) -> DiagWriter:
@@ -528,51 +538,18 @@ class ScanEngine:
 
     # --- housekeeping: retain ---
 
-    def _retain_values(self) -> dict[str, bool | int | float]:
-        img = self.image
-        return {n: img.get(n) for n in self._retain_names}
+    def _retain_values(self) -> dict[str, Value]:
+        assert self.retain is not None
+        get = self.image.get
+        return {n: get(n) for n in self.retain.names}
 
     def _housekeeping(self, now_ns: int) -> None:
-        if self._retain_store is None or now_ns < self._retain_next_ns:
+        mem = self.retain
+        if mem is None:
             return
-        self._retain_next_ns = now_ns + self.config.project.retain_interval_ms * 1_000_000
-        values = self._retain_values()
-        if values == self._retain_last:
-            return
-        self._retain_last = values
-        if self._retain_writer is not None:
-            self._retain_writer.submit(values, self.clock.wall_time())
-        else:
-            self._commit_now(values)
+        mem.housekeeping(now_ns, self._retain_values)
+        self._h_retain_error.value = bool(mem.error)  # shown from the next snapshot on
 
-    def _commit_now(self, values: dict[str, bool | int | float]) -> None:
-        assert self._retain_store is not None
-        try:
-            seq = self._retain_store.commit(values, self.clock.wall_time())
-        except OSError as exc:
-            self._on_retain_error(exc)
-            return
-        self._on_commit(seq, values)
-
-    def _on_commit(self, seq: int, values: dict[str, bool | int | float]) -> None:
-        self.retain_seq = seq
-        self._retain_failed = False
-        log.debug("retain: committed seq %d", seq)
+    def _on_retain_commit(self, seq: int, values: dict[str, Value]) -> None:
         if self.on_retain_commit is not None:
             self.on_retain_commit(seq, values)
-
-    def _on_retain_error(self, exc: Exception) -> None:
-        self._retain_failed = True
-        log.error("retain: commit failed: %s", exc)
-
-    def _flush_retain_final(self) -> None:
-        if self._retain_store is None:
-            return
-        values = self._retain_values()
-        changed = values != self._retain_last
-        if self._retain_writer is not None:
-            self._retain_writer.close((values, self.clock.wall_time()) if changed else None)
-            self._retain_writer = None
-        elif changed:
-            self._commit_now(values)
-        self._retain_last = values

@@ -1,19 +1,23 @@
 """Retentive memory: tags with ``retain: true`` survive restarts, crashes and ``kill -9``.
 
 Two generations, ``retain-a.json`` and ``retain-b.json``, are written in turn, so the newest
-good copy is never the file being written. One commit is: write ``retain-X.json.tmp``,
-flush and fsync it, rename it over ``retain-X.json``, fsync the folder. Each file holds its
-sequence number and a SHA-256 of its payload; at load the valid file with the highest
-sequence wins, and a corrupt or partial one is reported and skipped (falling back to the
-other generation, or to the initial values when neither is good).
+good copy is never the file being written. One commit is: write ``retain-X.json.tmp``
+(every byte: a short write on a nearly full disk is an error, never a truncated file),
+fsync it, rename it over ``retain-X.json``, fsync the folder. Each file holds its sequence
+number and a SHA-256 of its payload; at load the valid file with the highest sequence wins,
+and a corrupt or partial one is reported and skipped (falling back to the other generation,
+or to the initial values when neither is good).
 
-``RetainStore`` does the file work; ``RetainWriter`` runs commits on a background thread so
-the scan never waits for a disk (the engine hands it a copy of the values, newest wins).
+``RetainStore`` does the file work (through ``FileOps``, the seam a test replaces to make a
+disk fail); ``RetainWriter`` runs commits on a background thread so the scan never waits
+for a disk; ``RetentiveMemory`` is the engine's bookkeeping: what is committed, what is in
+flight, whether the last attempt failed (``plc.retain_error``), and the retry.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import logging
@@ -41,6 +45,23 @@ class Generation:
     values: dict[str, Value]
 
 
+class FileOps:
+    """The system calls of a commit, one method each: the seam through which a test makes a
+    disk fail (full, read-only, fsync error) where it cannot make a real one fail."""
+
+    def open(self, path: Path, flags: int, mode: int) -> int:
+        return os.open(path, flags, mode)
+
+    def write(self, fd: int, data: bytes) -> int:
+        return os.write(fd, data)
+
+    def fsync(self, fd: int) -> None:
+        os.fsync(fd)
+
+    def replace(self, src: Path, dst: Path) -> None:
+        os.replace(src, dst)
+
+
 def _digest(payload: dict[str, object]) -> str:
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
@@ -49,8 +70,9 @@ def _digest(payload: dict[str, object]) -> str:
 class RetainStore:
     """Atomic A/B storage of retained values in ``folder``."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, fs: FileOps | None = None) -> None:
         self.folder = Path(folder)
+        self.fs = fs or FileOps()
         self.files = (self.folder / "retain-a.json", self.folder / "retain-b.json")
         self.seq = 0
         self._next = 0  # index of the file the next commit writes
@@ -105,23 +127,36 @@ class RetainStore:
         return best
 
     def commit(self, values: Mapping[str, Value], saved_at: float) -> int:
-        """Write one generation durably; return its sequence number."""
+        """Write one generation durably and return its sequence number, or raise OSError
+        with nothing changed that a later load would read (the newest good generation is
+        never touched; the temporary file is removed)."""
         seq = self.seq + 1
         payload = {"format": FORMAT, "seq": seq, "saved_at": saved_at, "values": dict(values)}
         data = json.dumps({"payload": payload, "sha256": _digest(payload)}).encode()
         target = self.files[self._next]
         tmp = target.with_suffix(".json.tmp")
+        fs = self.fs
         self.folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         try:
-            os.write(fd, data)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-        dfd = os.open(self.folder, os.O_RDONLY)
+            fd = fs.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            try:
+                done = 0
+                while done < len(data):  # a write may take less than asked on a filling disk
+                    n = fs.write(fd, data[done:])
+                    if n <= 0:
+                        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                    done += n
+                fs.fsync(fd)
+            finally:
+                os.close(fd)
+            fs.replace(tmp, target)
+        except OSError:
+            with contextlib.suppress(OSError):
+                tmp.unlink()  # give back the space; the next attempt writes it afresh
+            raise
+        dfd = fs.open(self.folder, os.O_RDONLY, 0)
         try:
-            os.fsync(dfd)
+            fs.fsync(dfd)
         finally:
             os.close(dfd)
         self.seq = seq
@@ -152,60 +187,184 @@ def restore_values(generation: Generation | None, specs: Mapping[str, TagSpec]) 
 
 
 class RetainWriter:
-    """Commits on a background thread; ``submit`` never blocks (the newest values win)."""
+    """Commits on a background thread, one at a time; ``submit`` never blocks. Each result,
+    ``(seq, values, None)`` or ``(0, values, error)``, is put in ``results`` for the engine's
+    thread to take (nothing else is shared with the thread)."""
 
-    def __init__(
-        self,
-        store: RetainStore,
-        on_commit: Callable[[int, dict[str, Value]], None] | None = None,
-        on_error: Callable[[Exception], None] | None = None,
-    ) -> None:
+    def __init__(self, store: RetainStore) -> None:
         self.store = store
-        self.on_commit = on_commit
-        self.on_error = on_error
-        self._q: queue.Queue[tuple[dict[str, Value], float] | None] = queue.Queue(maxsize=1)
+        self.results: queue.SimpleQueue[tuple[int, dict[str, Value], OSError | None]] = (
+            queue.SimpleQueue()
+        )
+        self._q: queue.SimpleQueue[tuple[dict[str, Value], float] | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="retain-writer", daemon=True)
         self._thread.start()
 
     def submit(self, values: dict[str, Value], saved_at: float) -> None:
-        item = (values, saved_at)
-        while True:
-            try:
-                self._q.put_nowait(item)
-                return
-            except queue.Full:
-                with contextlib.suppress(queue.Empty):
-                    self._q.get_nowait()  # drop the older pending copy
+        self._q.put((values, saved_at))
 
     def _run(self) -> None:
-        while True:
-            item = self._q.get()
-            if item is None:
-                return
-            self._commit(*item)
+        while (item := self._q.get()) is not None:
+            values, saved_at = item
+            try:
+                self.results.put((self.store.commit(values, saved_at), values, None))
+            except OSError as exc:
+                self.results.put((0, values, exc))
 
-    def _commit(self, values: dict[str, Value], saved_at: float) -> None:
-        try:
-            seq = self.store.commit(values, saved_at)
-        except OSError as exc:
-            log.error("retain: commit failed: %s", exc)
-            if self.on_error:
-                self.on_error(exc)
+    def close(self) -> None:
+        """Stop the thread after the work already submitted (its results stay in results)."""
+        self._q.put(None)
+        self._thread.join()
+
+
+class RetainNotSaved(RuntimeError):
+    """A clean stop could not commit the retained values; ``unsaved`` maps each name that
+    differs from the disk to (its value now, its value on disk or None)."""
+
+    def __init__(self, unsaved: dict[str, tuple[Value, Value | None]], reason: str) -> None:
+        self.unsaved = unsaved
+        self.reason = reason
+        listed = ", ".join(
+            f"{n} = {now!r} (on disk: {'nothing' if disk is None else repr(disk)})"
+            for n, (now, disk) in unsaved.items()
+        )
+        tail = f": {listed}" if listed else ""
+        super().__init__(f"retained values not saved ({reason}){tail}")
+
+
+class RetentiveMemory:
+    """The engine's retain bookkeeping, called at each cycle's housekeeping.
+
+    * **committed**: the values of the newest generation on disk (None at a cold start,
+      before the first commit). What counts as changed is measured against these, so a
+      value whose commit failed stays changed until a commit of it succeeds.
+    * **in flight**: values handed to the background writer whose result is not back yet
+      (one commit at a time).
+    * **error**: why the last attempt failed, or "" once one succeeded; it is the
+      ``plc.retain_error`` alarm. A failed commit is retried at every retain interval, with
+      the values of that moment, until one succeeds.
+
+    With ``background`` False (the virtual clock), commits run in the housekeeping call.
+    """
+
+    def __init__(
+        self,
+        store: RetainStore,
+        names: list[str],
+        interval_ns: int,
+        wall_time: Callable[[], float],
+        *,
+        background: bool,
+        on_commit: Callable[[int, dict[str, Value]], None] | None = None,
+    ) -> None:
+        self.store = store
+        self.names = names
+        self.interval_ns = interval_ns
+        self.wall_time = wall_time
+        self.on_commit = on_commit
+        self.committed: dict[str, Value] | None = None
+        self.in_flight: dict[str, Value] | None = None
+        self.error = ""
+        self.failures = 0  # failed attempts since the last success
+        self._next_ns = 0
+        self._writer = RetainWriter(store) if background else None
+
+    @property
+    def seq(self) -> int:
+        """The sequence number of the newest committed generation (0: none)."""
+        return self.store.seq
+
+    def restore(self, specs: Mapping[str, TagSpec]) -> dict[str, Value]:
+        """Load the newest good generation; return the values to put in the image."""
+        gen = self.store.load()
+        values = restore_values(gen, specs)
+        if gen is not None:
+            self.committed = dict(gen.values)
+            log.info(
+                "retain: restored %d value(s) from %s (seq %d)", len(values), gen.path.name, gen.seq
+            )
+        return values
+
+    def unsaved(self, values: Mapping[str, Value]) -> dict[str, tuple[Value, Value | None]]:
+        """The names whose value in ``values`` is not the committed one: (now, on disk)."""
+        disk = self.committed or {}
+        return {n: (v, disk.get(n)) for n, v in values.items() if n not in disk or disk[n] != v}
+
+    def housekeeping(self, now_ns: int, read: Callable[[], dict[str, Value]]) -> None:
+        """Take the writer's results; at the retain interval, commit what changed (or retry
+        after a failure). ``read`` gives the retained values of the image."""
+        self._collect()
+        if now_ns < self._next_ns or self.in_flight is not None:
             return
-        if self.on_commit:
+        self._next_ns = now_ns + self.interval_ns
+        values = read()
+        if values == self.committed and not self.error:
+            return
+        if self._writer is not None:
+            self.in_flight = values
+            self._writer.submit(values, self.wall_time())
+        else:
+            self._attempt(values)
+
+    def close(self, values: dict[str, Value]) -> None:
+        """Clean stop: wait for the writer, commit ``values`` if they are not on disk yet.
+        Raise RetainNotSaved (after logging what is lost) when that commit fails."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            self._collect()
+        if values == self.committed:
+            return
+        self._attempt(values)
+        if values != self.committed:
+            exc = RetainNotSaved(self.unsaved(values), self.error)
+            log.error("retain: stopping with values not saved: %s", exc)
+            raise exc
+
+    def _attempt(self, values: dict[str, Value]) -> None:
+        try:
+            seq = self.store.commit(values, self.wall_time())
+        except OSError as exc:
+            self._failed(values, exc)
+            return
+        self._succeeded(seq, values)
+
+    def _collect(self) -> None:
+        if self._writer is None:
+            return
+        results = self._writer.results
+        while not results.empty():
+            seq, values, exc = results.get()
+            self.in_flight = None
+            if exc is None:
+                self._succeeded(seq, values)
+            else:
+                self._failed(values, exc)
+
+    def _succeeded(self, seq: int, values: dict[str, Value]) -> None:
+        self.committed = values
+        if self.error:
+            log.warning(
+                "retain: committed seq %d after %d failed attempt(s); plc.retain_error cleared",
+                seq,
+                self.failures,
+            )
+        else:
+            log.debug("retain: committed seq %d", seq)
+        self.error, self.failures = "", 0
+        if self.on_commit is not None:
             self.on_commit(seq, values)
 
-    def close(self, final: tuple[dict[str, Value], float] | None = None) -> None:
-        """Stop the thread after pending work; then commit ``final`` synchronously."""
-        self.submit_stop()
-        self._thread.join()
-        if final is not None:
-            self._commit(*final)
-
-    def submit_stop(self) -> None:
-        while True:
-            try:
-                self._q.put(None, timeout=0.1)
-                return
-            except queue.Full:
-                continue
+    def _failed(self, values: dict[str, Value], exc: OSError) -> None:
+        reason = str(exc)
+        self.failures += 1
+        if reason != self.error:  # the first failure, or a different one: say it once
+            names = ", ".join(self.unsaved(values)) or "none (a retry)"
+            log.error(
+                "retain: commit failed: %s; plc.retain_error set, retrying every %g s; "
+                "not saved: %s",
+                reason,
+                self.interval_ns / 1e9,
+                names,
+            )
+        self.error = reason
