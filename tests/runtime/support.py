@@ -45,10 +45,11 @@ class RunningRuntime:
     def __init__(self, config: Path, data_dir: Path, *extra: str) -> None:
         self.config = config
         self.port = free_port()
+        self.opcua_port = free_port()
         self.lines: list[str] = []
         cmd = [sys.executable, "-m", "plc_runtime.cli", "run", "--config", str(config),
                "--data-dir", str(data_dir), "--modbus-port", str(self.port),
-               "--opcua-port", str(free_port()), *extra]
+               "--opcua-port", str(self.opcua_port), *extra]
         # its own session, so a test can end the whole runtime (and only it) with killpg
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                      text=True, cwd=REPO, start_new_session=True)
