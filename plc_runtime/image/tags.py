@@ -214,6 +214,14 @@ class ProcessImage:
         for name, spec in self.layout.specs.items():
             self.set(name, spec.initial)
 
+    @classmethod
+    def from_snapshot(cls, snap: Snapshot) -> ProcessImage:
+        """A live image holding the values of ``snap`` (a given buffer is reset to the
+        initial values; this keeps what the scan left)."""
+        img = cls(snap.layout)
+        img.buffer[:] = np.frombuffer(snap.data, dtype=np.uint8, count=snap.layout.nbytes)
+        return img
+
     def view(self, slot: Slot) -> np.ndarray:
         return self._views[slot.dtype]
 

@@ -283,7 +283,7 @@ class SplitRuntime:
         """The engine is gone: show clients FAULT, with every output at its safe value (no
         task runs: the whole safe state, see ``safestate``)."""
         last = self.shm.latest()
-        img = ProcessImage(self.layout, bytearray(last.data))
+        img = ProcessImage.from_snapshot(last)  # the engine's last values, not the initial
         self.safe_state.apply(img)
         img.set("plc.state", STATE_FAULT)
         img.set("plc.fault", True)
