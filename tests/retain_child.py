@@ -25,10 +25,11 @@ def main() -> None:
     def committed(seq: int, values: dict[str, object]) -> None:
         print("COMMIT", seq, json.dumps(values), flush=True)
 
-    eng.on_retain_commit = committed
-    eng.start()
+    eng.start()  # restores; the first commit comes at the first housekeeping
+    assert eng.retain is not None
+    eng.retain.on_commit = committed
     snap = eng.image.values()
-    print("RESTORED", eng.retain_seq, json.dumps({n: snap[n] for n in NAMES}), flush=True)
+    print("RESTORED", eng.retain.seq, json.dumps({n: snap[n] for n in NAMES}), flush=True)
     while True:
         eng.step()
 

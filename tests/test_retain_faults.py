@@ -185,7 +185,7 @@ def test_injected_fault_alarm_retry_each_interval_and_recovery(
     eng.submit({"r.sp": 4.0})
     eng.run_for(0.02)
     assert on_disk(data)["r.sp"] == 4.0 and not alarm(eng)
-    seq = eng.retain_seq
+    seq = eng.retain.seq
     disk.fault = fault
     eng.submit({"r.sp": 6.0})
     eng.run_for(0.01)  # one retain interval: one attempt, and it fails
@@ -195,11 +195,11 @@ def test_injected_fault_alarm_retry_each_interval_and_recovery(
     before = disk.attempts
     eng.run_for(0.1)  # 100 ms at a 10 ms retain interval: 10 retries, all failing
     assert disk.attempts - before == 10
-    assert eng.retain_seq == seq and on_disk(data)["r.sp"] == 4.0
+    assert eng.retain.seq == seq and on_disk(data)["r.sp"] == 4.0
     assert not list(data.glob("*.tmp"))
     disk.fault = None
     eng.run_for(0.015)
-    assert not alarm(eng) and eng.retain.error == "" and eng.retain_seq == seq + 1
+    assert not alarm(eng) and eng.retain.error == "" and eng.retain.seq == seq + 1
     assert on_disk(data)["r.sp"] == 6.0
     # and a clean stop while the fault is back fails, naming the value
     disk.fault = fault
@@ -231,11 +231,12 @@ def test_unchanged_values_are_not_written_again(tmp_path: Path) -> None:
     eng = ScanEngine(config(tmp_path), VirtualClock())
     eng.submit({"r.sp": 4.0})
     eng.run_for(0.05)
-    seq = eng.retain_seq
+    assert eng.retain is not None
+    seq = eng.retain.seq
     assert seq == 1  # the first commit holds the written value
     eng.run_for(0.5)
-    assert eng.retain_seq == seq
+    assert eng.retain.seq == seq
     eng.submit({"r.sp": 4.5})
     eng.run_for(0.02)
-    assert eng.retain_seq == seq + 1
+    assert eng.retain.seq == seq + 1
     eng.close()

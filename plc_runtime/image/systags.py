@@ -35,7 +35,10 @@ _DIAG: tuple[tuple[str, IecType, str, str], ...] = (
     ("overruns", IecType.UDINT, "", "cycles that ended after their next deadline"),
     ("skipped", IecType.UDINT, "", "deadlines skipped after overruns (skip policy)"),
 )
-_PLC_ALARMS = (("fault", "a task is in FAULT"), ("retain_error", "the last retain write failed"))
+_PLC_ALARMS = (
+    ("fault", "a task is in FAULT"),
+    ("retain_error", "the last retain commit failed: retained values not saved (retried)"),
+)
 _TASK_ALARMS = (("fault", "the task is in FAULT"), ("watchdog", "a program ran past watchdog_ms"))
 _PLC_CMDS = (
     ("cmd_run", "TRUE: go to RUN (faulted tasks are reset)"),

@@ -8,7 +8,8 @@ One cycle of a task, at its deadline:
 3. **outputs**: a task in STOP or FAULT puts the tags its programs write to their safe
    values; then the I/O driver takes the outputs;
 4. **publish**: diagnostics tags are updated and the image becomes the new snapshot;
-5. **housekeeping**: retain flush at its interval.
+5. **housekeeping**: the retentive memory commits what changed (or retries a failed commit)
+   at its interval.
 
 Deadlines are absolute (``start + n * interval`` in integer nanoseconds, never a relative
 sleep) on an injected clock. Overrun policy per task: ``skip`` (default; the deadlines that
@@ -45,7 +46,7 @@ from ..io import IODriver
 from ..program.api import Program, ScanContext, TagBinder
 from ..project.loader import ConfigError, ConfigIssue, PlcConfig, TaskSpec
 from .clock import Clock, VirtualClock
-from .retain import RetainStore, RetentiveMemory, Value
+from .retain import RetainStore, RetentiveMemory
 from .scanstats import DIAG_FIELDS, DiagWriter, ScanStats
 
 log = logging.getLogger("plc_runtime.scan.engine")
@@ -115,8 +116,6 @@ class ScanEngine:
         )
         self._h_retain_error = self.image.handle("plc.retain_error", write=True)
         self._latest: Snapshot | None = None
-        # called (from the engine's thread, at a housekeeping) after each durable commit
-        self.on_retain_commit: Callable[[int, dict[str, Value]], None] | None = None
         self.tasks: list[TaskRun] = []
         self._t0_ns = 0
         self._last_latch_ns: int | None = None
@@ -274,7 +273,7 @@ class ScanEngine:
         finally:
             try:
                 if self.retain is not None:
-                    self.retain.close(self._retain_values())
+                    self.retain.close()
             finally:
                 self.driver.close()
 
@@ -284,20 +283,12 @@ class ScanEngine:
         project = self.config.project
         self.retain = RetentiveMemory(
             RetainStore(project.data_dir),
-            [t.name for t in self.config.tags if t.retain],
+            self.image,
             project.retain_interval_ms * 1_000_000,
             self.clock.wall_time,
             background=self._retain_bg,
-            on_commit=self._on_retain_commit,
         )
-        # a cold start commits its initial values at the first housekeeping
-        for name, value in self.retain.restore(self.layout.specs).items():
-            self.image.set(name, value)
-
-    @property
-    def retain_seq(self) -> int:
-        """The sequence number of the newest committed retain generation (0: none)."""
-        return self.retain.seq if self.retain is not None else 0
+        self.retain.restore()
 
     # --- running ---
 
@@ -536,20 +527,9 @@ class ScanEngine:
                 g[2].append(attr)
         return DiagWriter(groups)
 
-    # --- housekeeping: retain ---
-
-    def _retain_values(self) -> dict[str, Value]:
-        assert self.retain is not None
-        get = self.image.get
-        return {n: get(n) for n in self.retain.names}
+    # --- housekeeping ---
 
     def _housekeeping(self, now_ns: int) -> None:
-        mem = self.retain
-        if mem is None:
-            return
-        mem.housekeeping(now_ns, self._retain_values)
-        self._h_retain_error.value = bool(mem.error)  # shown from the next snapshot on
-
-    def _on_retain_commit(self, seq: int, values: dict[str, Value]) -> None:
-        if self.on_retain_commit is not None:
-            self.on_retain_commit(seq, values)
+        if self.retain is not None:
+            self.retain.housekeeping(now_ns)
+            self._h_retain_error.value = bool(self.retain.error)  # in the next snapshot

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..image.iectypes import ValueError_
+from ..image.tags import ProcessImage
 from ..image.tagspec import TagSpec
 
 log = logging.getLogger("plc_runtime.scan.retain")
@@ -233,7 +234,9 @@ class RetainNotSaved(RuntimeError):
 
 
 class RetentiveMemory:
-    """The engine's retain bookkeeping, called at each cycle's housekeeping.
+    """The engine's retain bookkeeping over the retained tags of ``image``, called from the
+    engine's thread: ``restore`` at start, ``housekeeping`` after each cycle, ``close`` at a
+    clean stop.
 
     * **committed**: the values of the newest generation on disk (None at a cold start,
       before the first commit). What counts as changed is measured against these, so a
@@ -250,7 +253,7 @@ class RetentiveMemory:
     def __init__(
         self,
         store: RetainStore,
-        names: list[str],
+        image: ProcessImage,
         interval_ns: int,
         wall_time: Callable[[], float],
         *,
@@ -258,7 +261,8 @@ class RetentiveMemory:
         on_commit: Callable[[int, dict[str, Value]], None] | None = None,
     ) -> None:
         self.store = store
-        self.names = names
+        self.image = image
+        self.names = [n for n, spec in image.layout.specs.items() if spec.retain]
         self.interval_ns = interval_ns
         self.wall_time = wall_time
         self.on_commit = on_commit
@@ -274,30 +278,38 @@ class RetentiveMemory:
         """The sequence number of the newest committed generation (0: none)."""
         return self.store.seq
 
-    def restore(self, specs: Mapping[str, TagSpec]) -> dict[str, Value]:
-        """Load the newest good generation; return the values to put in the image."""
+    def restore(self) -> None:
+        """Load the newest good generation and put its values (those that still fit their
+        tag) into the image. At a cold start nothing is committed: the first housekeeping
+        commits the initial values."""
         gen = self.store.load()
-        values = restore_values(gen, specs)
+        values = restore_values(gen, self.image.layout.specs)
+        for name, value in values.items():
+            self.image.set(name, value)
         if gen is not None:
             self.committed = dict(gen.values)
             log.info(
                 "retain: restored %d value(s) from %s (seq %d)", len(values), gen.path.name, gen.seq
             )
-        return values
+
+    def values(self) -> dict[str, Value]:
+        """The retained values the image holds now."""
+        get = self.image.get
+        return {n: get(n) for n in self.names}
 
     def unsaved(self, values: Mapping[str, Value]) -> dict[str, tuple[Value, Value | None]]:
         """The names whose value in ``values`` is not the committed one: (now, on disk)."""
         disk = self.committed or {}
         return {n: (v, disk.get(n)) for n, v in values.items() if n not in disk or disk[n] != v}
 
-    def housekeeping(self, now_ns: int, read: Callable[[], dict[str, Value]]) -> None:
+    def housekeeping(self, now_ns: int) -> None:
         """Take the writer's results; at the retain interval, commit what changed (or retry
-        after a failure). ``read`` gives the retained values of the image."""
+        after a failure)."""
         self._collect()
         if now_ns < self._next_ns or self.in_flight is not None:
             return
         self._next_ns = now_ns + self.interval_ns
-        values = read()
+        values = self.values()
         if values == self.committed and not self.error:
             return
         if self._writer is not None:
@@ -306,13 +318,14 @@ class RetentiveMemory:
         else:
             self._attempt(values)
 
-    def close(self, values: dict[str, Value]) -> None:
-        """Clean stop: wait for the writer, commit ``values`` if they are not on disk yet.
-        Raise RetainNotSaved (after logging what is lost) when that commit fails."""
+    def close(self) -> None:
+        """Clean stop: wait for the writer, then commit the image's values if they are not
+        on disk yet. Raise RetainNotSaved (after logging what is lost) when that fails."""
         if self._writer is not None:
             self._writer.close()
             self._writer = None
             self._collect()
+        values = self.values()
         if values == self.committed:
             return
         self._attempt(values)
