@@ -240,3 +240,26 @@ def test_unchanged_values_are_not_written_again(tmp_path: Path) -> None:
     eng.run_for(0.02)
     assert eng.retain.seq == seq + 1
     eng.close()
+
+
+def test_plc_runtime_run_in_process_exits_1_naming_what_a_full_disk_kept_from_it(
+    small: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A cold start on a disk already full: not even the initial values can be committed;
+    the in-process runtime runs (with the alarm) and its clean stop exits 1 naming them."""
+    from plc_runtime.cli import main
+
+    data = small / "data"
+    data.mkdir()
+    fill(small)
+    project = Path(__file__).resolve().parent.parent / "hmi_tags.yaml"
+    with caplog.at_level(logging.INFO):
+        code = main(["run", "--config", str(project), "--data-dir", str(data), "--virtual",
+                     "--no-comm", "--duration", "0.5"])
+    assert code == 1
+    assert "stopped, but retained values not saved ([Errno 28] No space left on device)" \
+        in caplog.text
+    # the initial values, REALs as declared (0.2, not the float32 0.20000000298023224)
+    assert "spray.flow_sp = 4.0 (on disk: nothing)" in caplog.text
+    assert "pid.pressure.Ti = 0.2 (on disk: nothing)" in caplog.text
+    assert on_disk(data) == {}

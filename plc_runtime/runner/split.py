@@ -12,7 +12,8 @@ makes a thread no better than sharing the event loop; see LIBRARY_NOTES.md):
   ``ShmGateway`` that has the same doors as the engine;
 * the **supervisor** (the process you started) starts both, restarts a comm process that
   died while the scan keeps running, and if the engine process dies, publishes a FAULT
-  snapshot (outputs at their safe values, ``plc.state`` = 2) so clients see it, then
+  snapshot (``plc.state`` = 2, the whole safe state of ``safestate``, every other tag at
+  the engine's last value) so clients see it, then
   restarts the engine in STOP: an operator returns it to RUN with ``plc.cmd_run``. An
   engine that publishes no scan for ``hang_limit_s`` (a program stuck in an endless loop,
   which no in-process watchdog can interrupt) is killed and handled the same way.

@@ -28,7 +28,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..image.iectypes import ValueError_
+import numpy as np
+
+from ..image.iectypes import IecType, ValueError_
 from ..image.tags import ProcessImage
 from ..image.tagspec import TagSpec
 
@@ -222,11 +224,25 @@ class RetainNotSaved(RuntimeError):
     """A clean stop could not commit the retained values; ``unsaved`` maps each name that
     differs from the disk to (its value now, its value on disk or None)."""
 
-    def __init__(self, unsaved: dict[str, tuple[Value, Value | None]], reason: str) -> None:
+    def __init__(
+        self,
+        unsaved: dict[str, tuple[Value, Value | None]],
+        reason: str,
+        specs: Mapping[str, TagSpec] | None = None,
+    ) -> None:
         self.unsaved = unsaved
         self.reason = reason
+
+        def show(name: str, v: Value | None) -> str:
+            if v is None:
+                return "nothing"
+            spec = (specs or {}).get(name)
+            if spec is not None and spec.type is IecType.REAL and isinstance(v, float):
+                return str(np.float32(v))  # 0.3 as written, not its float32 widened
+            return repr(v)
+
         listed = ", ".join(
-            f"{n} = {now!r} (on disk: {'nothing' if disk is None else repr(disk)})"
+            f"{n} = {show(n, now)} (on disk: {show(n, disk)})"
             for n, (now, disk) in unsaved.items()
         )
         tail = f": {listed}" if listed else ""
@@ -330,7 +346,7 @@ class RetentiveMemory:
             return
         self._attempt(values)
         if values != self.committed:
-            exc = RetainNotSaved(self.unsaved(values), self.error)
+            exc = RetainNotSaved(self.unsaved(values), self.error, self.image.layout.specs)
             log.error("retain: stopping with values not saved: %s", exc)
             raise exc
 
