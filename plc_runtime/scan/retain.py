@@ -196,7 +196,7 @@ class RetainWriter:
 
     def __init__(self, store: RetainStore) -> None:
         self.store = store
-        self.results: queue.SimpleQueue[tuple[int, dict[str, Value], OSError | None]] = (
+        self.results: queue.SimpleQueue[tuple[int, dict[str, Value], Exception | None]] = (
             queue.SimpleQueue()
         )
         self._q: queue.SimpleQueue[tuple[dict[str, Value], float] | None] = queue.SimpleQueue()
@@ -211,7 +211,7 @@ class RetainWriter:
             values, saved_at = item
             try:
                 self.results.put((self.store.commit(values, saved_at), values, None))
-            except OSError as exc:
+            except Exception as exc:  # any failure is an alarm, never a silent stuck writer
                 self.results.put((0, values, exc))
 
     def close(self) -> None:
@@ -353,7 +353,7 @@ class RetentiveMemory:
     def _attempt(self, values: dict[str, Value]) -> None:
         try:
             seq = self.store.commit(values, self.wall_time())
-        except OSError as exc:
+        except Exception as exc:  # OSError mostly; anything else must not stop the scan
             self._failed(values, exc)
             return
         self._succeeded(seq, values)
@@ -384,8 +384,8 @@ class RetentiveMemory:
         if self.on_commit is not None:
             self.on_commit(seq, values)
 
-    def _failed(self, values: dict[str, Value], exc: OSError) -> None:
-        reason = str(exc)
+    def _failed(self, values: dict[str, Value], exc: Exception) -> None:
+        reason = str(exc) if isinstance(exc, OSError) else f"{type(exc).__name__}: {exc}"
         self.failures += 1
         if reason != self.error:  # the first failure, or a different one: say it once
             names = ", ".join(self.unsaved(values)) or "none (a retry)"
