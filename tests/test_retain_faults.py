@@ -9,6 +9,7 @@ from __future__ import annotations
 import errno
 import logging
 import os
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -263,3 +264,49 @@ def test_plc_runtime_run_in_process_exits_1_naming_what_a_full_disk_kept_from_it
     assert "spray.flow_sp = 4.0 (on disk: nothing)" in caplog.text
     assert "pid.pressure.Ti = 0.2 (on disk: nothing)" in caplog.text
     assert on_disk(data) == {}
+
+
+class HangingDisk(FileOps):
+    """fsync blocks until ``release`` is set: a disk that hangs rather than fails."""
+
+    def __init__(self) -> None:
+        self.hang = threading.Event()
+        self.release = threading.Event()
+
+    def fsync(self, fd: int) -> None:
+        if self.hang.is_set():
+            self.release.wait(30)
+        super().fsync(fd)
+
+
+def test_a_disk_that_hangs_raises_the_alarm_and_a_stop_does_not_wait_for_it_forever(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    data = tmp_path / "data"
+    eng = ScanEngine(config(data), VirtualClock(), retain_in_background=True)
+    eng.start()
+    assert eng.retain is not None
+    disk = HangingDisk()
+    eng.retain.store.fs = disk
+    try:
+        eng.submit({"r.sp": 4.0})
+        run_until(eng, lambda: on_disk(data).get("r.sp") == 4.0, "4.0 committed")
+        disk.hang.set()
+        eng.submit({"r.sp": 6.0})
+        eng.run_for(4.9)  # virtual: a commit in flight for less than 5 s is no alarm
+        assert not alarm(eng)
+        eng.run_for(0.2)
+        assert alarm(eng) and "has not finished a commit in 5 s" in eng.retain.error
+        disk.release.set()  # the disk answers again: the commit lands, the alarm clears
+        run_until(eng, lambda: not alarm(eng), "the alarm cleared")
+        assert on_disk(data)["r.sp"] == 6.0
+        disk.release.clear()
+        eng.submit({"r.sp": 7.0})
+        eng.run_for(0.02)  # the commit of 7.0 hangs
+        eng.retain.stop_wait_s = 0.2
+        with caplog.at_level(logging.ERROR), pytest.raises(RetainNotSaved) as info:
+            eng.close()
+        assert info.value.unsaved == {"r.sp": (7.0, 6.0)}
+        assert "has not finished a commit in 0.2 s" in caplog.text
+    finally:
+        disk.release.set()

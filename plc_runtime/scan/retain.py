@@ -214,10 +214,12 @@ class RetainWriter:
             except Exception as exc:  # any failure is an alarm, never a silent stuck writer
                 self.results.put((0, values, exc))
 
-    def close(self) -> None:
-        """Stop the thread after the work already submitted (its results stay in results)."""
+    def close(self, timeout_s: float | None = None) -> bool:
+        """Stop the thread after the work already submitted (its results stay in results);
+        False if it is still busy after ``timeout_s`` (a disk that does not answer)."""
         self._q.put(None)
-        self._thread.join()
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
 
 
 class RetainNotSaved(RuntimeError):
@@ -263,8 +265,12 @@ class RetentiveMemory:
       ``plc.retain_error`` alarm. A failed commit is retried at every retain interval, with
       the values of that moment, until one succeeds.
 
-    With ``background`` False (the virtual clock), commits run in the housekeeping call.
+    A commit still in flight after ``stall_s`` (a disk that hangs rather than fails) is an
+    alarm too, and a clean stop waits at most ``stop_wait_s`` for it. With ``background``
+    False (the virtual clock), commits run in the housekeeping call.
     """
+
+    stop_wait_s = 10.0  # below the supervisor's 15 s, so that the engine can say what is lost
 
     def __init__(
         self,
@@ -286,7 +292,9 @@ class RetentiveMemory:
         self.in_flight: dict[str, Value] | None = None
         self.error = ""
         self.failures = 0  # failed attempts since the last success
+        self.stall_ns = max(5_000_000_000, 5 * interval_ns)
         self._next_ns = 0
+        self._in_flight_ns = 0
         self._writer = RetainWriter(store) if background else None
 
     @property
@@ -322,14 +330,20 @@ class RetentiveMemory:
         """Take the writer's results; at the retain interval, commit what changed (or retry
         after a failure)."""
         self._collect()
-        if now_ns < self._next_ns or self.in_flight is not None:
+        if self.in_flight is not None:
+            if now_ns - self._in_flight_ns > self.stall_ns and not self.error:
+                self.failures += 1
+                self._report(f"the disk has not finished a commit in {self.stall_ns / 1e9:g} s",
+                             self.in_flight, "waiting for it")
+            return
+        if now_ns < self._next_ns:
             return
         self._next_ns = now_ns + self.interval_ns
         values = self.values()
         if values == self.committed and not self.error:
             return
         if self._writer is not None:
-            self.in_flight = values
+            self.in_flight, self._in_flight_ns = values, now_ns
             self._writer.submit(values, self.wall_time())
         else:
             self._attempt(values)
@@ -337,11 +351,16 @@ class RetentiveMemory:
     def close(self) -> None:
         """Clean stop: wait for the writer, then commit the image's values if they are not
         on disk yet. Raise RetainNotSaved (after logging what is lost) when that fails."""
+        values = self.values()
         if self._writer is not None:
-            self._writer.close()
+            done = self._writer.close(self.stop_wait_s)
             self._writer = None
             self._collect()
-        values = self.values()
+            if not done:  # it may still land; what is known is that it is not saved now
+                reason = f"the disk has not finished a commit in {self.stop_wait_s:g} s"
+                exc = RetainNotSaved(self.unsaved(values), reason, self.image.layout.specs)
+                log.error("retain: stopping with values not saved: %s", exc)
+                raise exc
         if values == self.committed:
             return
         self._attempt(values)
@@ -387,13 +406,15 @@ class RetentiveMemory:
     def _failed(self, values: dict[str, Value], exc: Exception) -> None:
         reason = str(exc) if isinstance(exc, OSError) else f"{type(exc).__name__}: {exc}"
         self.failures += 1
+        self._report(reason, values, f"retrying every {self.interval_ns / 1e9:g} s")
+
+    def _report(self, reason: str, values: dict[str, Value], then: str) -> None:
         if reason != self.error:  # the first failure, or a different one: say it once
             names = ", ".join(self.unsaved(values)) or "none (a retry)"
             log.error(
-                "retain: commit failed: %s; plc.retain_error set, retrying every %g s; "
-                "not saved: %s",
+                "retain: commit failed: %s; plc.retain_error set, %s; not saved: %s",
                 reason,
-                self.interval_ns / 1e9,
+                then,
                 names,
             )
         self.error = reason
