@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import PlcConfig, loads, with_overrides
-from plc_runtime.engine import ScanEngine
-from plc_runtime.retain import FileOps, Generation, RetainNotSaved, RetainStore
+from plc_runtime.project.loader import PlcConfig, loads, with_overrides
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
+from plc_runtime.scan.retain import FileOps, Generation, RetainNotSaved, RetainStore
 from tests.small_fs import fill, mounted_tmpfs, need_root, remount
 
 PROJECT = """
@@ -82,7 +82,7 @@ def test_full_disk_raises_the_alarm_retries_and_saves_the_value_once_space_is_ba
     assert not alarm(eng)
     filler = fill(small)
     eng.submit({"r.sp": 7.25})
-    with caplog.at_level(logging.ERROR, "plc_runtime.retain"):
+    with caplog.at_level(logging.ERROR, "plc_runtime.scan.retain"):
         run_until(eng, lambda: alarm(eng), "plc.retain_error")
         assert eng.retain is not None
         tries = eng.retain.failures
@@ -289,10 +289,15 @@ def test_a_disk_that_hangs_raises_the_alarm_and_a_stop_does_not_wait_for_it_fore
     disk = HangingDisk()
     eng.retain.store.fs = disk
     try:
+        mem = eng.retain
         eng.submit({"r.sp": 4.0})
-        run_until(eng, lambda: on_disk(data).get("r.sp") == 4.0, "4.0 committed")
+        # committed as the engine sees it (the file lands before the writer reports back)
+        run_until(eng, lambda: mem.in_flight is None and (mem.committed or {}).get("r.sp")
+                  == 4.0, "4.0 committed")
         disk.hang.set()
         eng.submit({"r.sp": 6.0})
+        eng.run_for(0.02)  # at the next retain interval 6.0 goes to the (idle) writer
+        assert mem.in_flight == {"r.sp": 6.0, "r.count": 0}
         eng.run_for(4.9)  # virtual: a commit in flight for less than 5 s is no alarm
         assert not alarm(eng)
         eng.run_for(0.2)

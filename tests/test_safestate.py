@@ -13,14 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import ConfigError, PlcConfig, loads, with_overrides
-from plc_runtime.engine import ScanEngine
-from plc_runtime.safestate import SafeState
-from plc_runtime.shm import ShmSnapshots
-from plc_runtime.split import SplitRuntime
-from plc_runtime.systags import STATE_FAULT, STATE_RUN, STATE_STOP
-from plc_runtime.tags import Layout
+from plc_runtime.image.safestate import SafeState
+from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
+from plc_runtime.image.tags import Layout
+from plc_runtime.project.loader import ConfigError, PlcConfig, loads, with_overrides
+from plc_runtime.runner.shm import ShmSnapshots
+from plc_runtime.runner.split import SplitRuntime
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 PROGS = "tests.programs_for_tests.engine_progs"
 PROJECT = f"""

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.config import load
-from plc_runtime.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.project.loader import load
 from tests.comm.opcua_client_worker import ClientProcess
 from tests.runtime.support import REPO, RunningRuntime, wait_for
 from tests.small_fs import fill, mounted_tmpfs, need_root
