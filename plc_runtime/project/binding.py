@@ -8,12 +8,16 @@ engine, opening retain files or starting servers.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+
+from ..image.safestate import unowned_safe_tags
 from ..image.tags import Layout, ProcessImage, Slot
+from ..image.tagspec import TagSpec
 from ..io import IODriver
 from ..program.api import Program, TagBinder
 from .model import ConfigError, ConfigIssue, PlcConfig, TaskSpec
 
-__all__ = ["bind_driver", "bind_task", "validate"]
+__all__ = ["bind_driver", "bind_task", "check_safe_values", "validate"]
 
 # what a program's setup or a driver's bind raises for a wrong tag name, type or parameter
 BIND_ERRORS = (LookupError, TypeError, ValueError)
@@ -53,6 +57,22 @@ def bind_driver(
         ))
 
 
+def check_safe_values(
+    config: PlcConfig, specs: Mapping[str, TagSpec], written: Iterable[str],
+    issues: list[ConfigIssue],
+) -> None:
+    """A ``safe`` value belongs to an output: refuse one on a tag no program writes."""
+    if issues:  # a program that failed its setup wrote nothing: not a second error
+        return
+    for name in unowned_safe_tags(specs, written):
+        issues.append(ConfigIssue(
+            *config.tag_where.get(name, (str(config.path), 0, 0)),
+            f"tag '{name}' declares a safe value but no program writes it; safe "
+            "is the value an output takes in STOP and FAULT: remove it, or bind "
+            "the tag with write=True in the program that drives it",
+        ))
+
+
 def validate(config: PlcConfig) -> None:
     """Bind every program and the I/O driver against a scratch image, as a run would.
 
@@ -60,14 +80,17 @@ def validate(config: PlcConfig) -> None:
     ``IODriver.for_check`` (a driver that opens hardware when built overrides it), bound
     and closed; nothing else is started.
     """
-    image = ProcessImage(Layout(config.tags))
+    layout = Layout(config.tags)
+    image = ProcessImage(layout)
     issues: list[ConfigIssue] = []
+    written: set[str] = set()
     for task in config.tasks:
-        bind_task(config, task, image, issues)
+        written.update(bind_task(config, task, image, issues)[1])
     driver = config.io.cls.for_check(config.io.params)
     try:
         bind_driver(config, driver, image, issues)
     finally:
         driver.close()
+    check_safe_values(config, layout.specs, written, issues)
     if issues:
         raise ConfigError(issues)

@@ -16,7 +16,8 @@ the server shared its event loop, 2.5-3.7 ms when the server had its own thread,
   ``ShmGateway`` that has the same doors as the engine;
 * the **supervisor** (the process you started) starts both, restarts a comm process that
   died while the scan keeps running, and if the engine process dies, publishes a FAULT
-  snapshot (outputs at their safe values, ``plc.state`` = 2) so clients see it, then
+  snapshot (``plc.state`` = 2, the whole safe state of ``safestate``, every other tag at
+  the engine's last value) so clients see it, then
   restarts the engine in STOP: an operator returns it to RUN with ``plc.cmd_run``. An
   engine that publishes no scan for ``hang_limit_s`` (a program stuck in an endless loop,
   which no in-process watchdog can interrupt) is killed and handled the same way.
@@ -34,6 +35,7 @@ import multiprocessing as mp
 import os
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -45,11 +47,13 @@ from pathlib import Path
 from typing import Any
 
 from ..comm import enabled_servers
+from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from ..image.tags import Layout, ProcessImage, Snapshot, WriteRejected, WriteTicket, validate_writes
 from ..project.loader import PlcConfig
 from ..scan.clock import RealClock
 from ..scan.engine import ScanEngine
+from ..scan.retain import RetainNotSaved
 from .runtime import stop_on_signals
 from .shm import ShmSnapshots
 from .writebus import WriteInbox, WriteOutbox
@@ -71,6 +75,7 @@ def _die_with_parent(parent: int) -> None:
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2  # <sys/mman.h> on Linux
 HANG_MARGIN_S = 2.0  # see SplitRuntime.hang_limit_s
+EXIT_RETAIN_NOT_SAVED = 3  # the engine process's exit code when its final retain commit failed
 
 
 def _engine_priority() -> str:
@@ -128,6 +133,7 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
     lateness_log = os.environ.get("PLC_LATENESS_LOG")
     samples = array.array("d")
     first = eng.tasks[0] if eng.tasks else None
+    code = 0
     try:
         eng.restore()  # retained values in the image before anyone can read it
         shm.publish(eng.snapshot())
@@ -144,11 +150,17 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
             if lateness_log and run is first:
                 samples.append(run.stats.late_ms)
     finally:
-        eng.close()
-        inbox.close()
-        shm.close()
-        if lateness_log:
-            Path(lateness_log).write_bytes(samples.tobytes())
+        try:
+            eng.close()
+        except RetainNotSaved:
+            code = EXIT_RETAIN_NOT_SAVED  # close() logged which values
+        finally:
+            inbox.close()
+            shm.close()
+            if lateness_log:
+                Path(lateness_log).write_bytes(samples.tobytes())
+    if code:
+        sys.exit(code)
 
 
 class ShmGateway:
@@ -246,6 +258,7 @@ class SplitRuntime:
             + min((t.interval_ms for t in config.tasks), default=0.0) / 1000.0
             + HANG_MARGIN_S
         )
+        self.safe_state = SafeState(self.layout)
         self.engine_proc: BaseProcess | None = None
         self.comm_proc: BaseProcess | None = None
         self.ready_at: float | None = None
@@ -272,12 +285,11 @@ class SplitRuntime:
         return p
 
     def publish_fault(self) -> None:
-        """The engine is gone: show clients FAULT, with outputs at their safe values."""
+        """The engine is gone: show clients FAULT, with every output at its safe value (no
+        task runs: the whole safe state, see ``safestate``)."""
         last = self.shm.latest()
-        img = ProcessImage(self.layout, bytearray(last.data))
-        for spec in self.layout.specs.values():
-            if spec.safe is not None:
-                img.set(spec.name, spec.safe)
+        img = ProcessImage.from_snapshot(last)  # the engine's last values, not the initial
+        self.safe_state.apply(img)
         img.set("plc.state", STATE_FAULT)
         img.set("plc.fault", True)
         for t in self.config.tasks:
@@ -327,6 +339,10 @@ class SplitRuntime:
                 self._supervise(t0, duration_s)
         finally:
             self._shutdown()
+        eng = self.engine_proc
+        if eng is not None and eng.exitcode == EXIT_RETAIN_NOT_SAVED:
+            raise RetainNotSaved({}, "the engine process could not commit them at its stop; "
+                                 "its log above names them")
 
     def _engine_hung(self) -> bool:
         """True when the engine published no scan for ``hang_limit_s`` (checked twice, a

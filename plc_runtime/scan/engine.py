@@ -8,7 +8,8 @@ One cycle of a task, at its deadline:
 3. **outputs**: a task in STOP or FAULT puts the tags its programs write to their safe
    values; then the I/O driver takes the outputs;
 4. **publish**: diagnostics tags are updated and the image becomes the new snapshot;
-5. **housekeeping**: retain flush at its interval.
+5. **housekeeping**: the retentive memory commits what changed (or retries a failed commit)
+   at its interval.
 
 Deadlines are absolute (``start + n * interval`` in integer nanoseconds, never a relative
 sleep) on an injected clock. Overrun policy per task: ``skip`` (default; the deadlines that
@@ -29,6 +30,7 @@ from math import isfinite
 
 import numpy as np
 
+from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_NAMES, STATE_RUN, STATE_STOP
 from ..image.tags import (
     Handle,
@@ -42,10 +44,10 @@ from ..image.tags import (
 )
 from ..io import IODriver
 from ..program.api import Program, ScanContext
-from ..project.binding import bind_driver, bind_task
+from ..project.binding import bind_driver, bind_task, check_safe_values
 from ..project.loader import ConfigError, ConfigIssue, PlcConfig, TaskSpec
 from .clock import Clock, VirtualClock
-from .retain import RetainStore, RetainWriter, restore_values
+from .retain import RetainStore, RetentiveMemory
 from .scanstats import DIAG_FIELDS, DiagWriter, ScanStats
 
 log = logging.getLogger("plc_runtime.scan.engine")
@@ -56,7 +58,7 @@ class TaskRun:
 
     spec: TaskSpec
     programs: list[Program]
-    safe: list[tuple[Slot, bool | int | float]]  # outputs with a declared safe value
+    safe: SafeState  # its share of the PLC's safe state: the outputs it writes
     # (item getter of a float dtype group, indices, names) of the tags the task writes
     float_outputs: list[tuple[Callable[[int], float], list[int], list[str]]]
     state: int = STATE_RUN
@@ -105,22 +107,16 @@ class ScanEngine:
         self.publishers: list[Callable[[Snapshot], None]] = []
         self.plc_stats = ScanStats()
         self._plc_diag = self._diag_writer("plc")
-        self._retain_enabled = retain
+        # retentive memory, set up at restore (None: retain off, or no tag is retained)
+        self.retain: RetentiveMemory | None = None
+        self._retain_wanted = retain and any(t.retain for t in config.tags)
         self._retain_bg = (
             not isinstance(self.clock, VirtualClock)
             if retain_in_background is None
             else retain_in_background
         )
-        self._retain_store: RetainStore | None = None
-        self._retain_writer: RetainWriter | None = None
-        self._retain_names = [t.name for t in config.tags if t.retain]
-        self._retain_last: dict[str, bool | int | float] | None = None
-        self._retain_next_ns = 0
-        self.retain_seq = 0
-        self._retain_failed = False
+        self._h_retain_error = self.image.handle("plc.retain_error", write=True)
         self._latest: Snapshot | None = None
-        # called (from the retain writer's thread) after each durable commit
-        self.on_retain_commit: Callable[[int, dict[str, bool | int | float]], None] | None = None
         self.tasks: list[TaskRun] = []
         self._t0_ns = 0
         self._last_latch_ns: int | None = None
@@ -132,14 +128,17 @@ class ScanEngine:
 
     def _bind(self) -> None:
         issues: list[ConfigIssue] = []
+        all_written: set[str] = set()
         for tspec in self.config.tasks:
             programs, written = bind_task(self.config, tspec, self.image, issues)
+            all_written.update(written)
             run = self._task_run(tspec, programs, written)
             run.state = self.plc_state
             if run.state != STATE_RUN:  # starting in STOP: outputs safe from the first image
                 self._apply_safe(run)
             self.tasks.append(run)
         bind_driver(self.config, self.driver, self.image, issues)
+        check_safe_values(self.config, self.layout.specs, all_written, issues)
         if issues:
             raise ConfigError(issues)
         if len(self.tasks) == 1:  # the PLC's statistics are its one task's: count once,
@@ -150,7 +149,7 @@ class ScanEngine:
     def _task_run(
         self, tspec: TaskSpec, programs: list[Program], written: Mapping[str, Slot]
     ) -> TaskRun:
-        safe = [(s, s.spec.safe) for s in written.values() if s.spec.safe is not None]
+        safe = SafeState(self.layout, written)
         groups: dict[object, tuple[Callable[[int], float], list[int], list[str]]] = {}
         for s in written.values():
             if s.spec.type.is_float:
@@ -231,35 +230,31 @@ class ScanEngine:
             self._write_task_state(run)
 
     def close(self) -> None:
-        """Clean stop: outputs to safe values, final retain commit, driver closed."""
+        """Clean stop: outputs to safe values, final retain commit, driver closed. Raises
+        ``RetainNotSaved`` (naming the values) when the retained values cannot be committed."""
         for run in self.tasks:
             self._apply_safe(run)
         try:
             self.driver.write_outputs()
         finally:
-            self._flush_retain_final()
-            self.driver.close()
+            try:
+                if self.retain is not None:
+                    self.retain.close()
+            finally:
+                self.driver.close()
 
     def _restore_retain(self) -> None:
-        if not self._retain_enabled or not self._retain_names:
+        if not self._retain_wanted:
             return
-        folder = self.config.project.data_dir
-        self._retain_store = RetainStore(folder)
-        gen = self._retain_store.load()
-        values = restore_values(gen, self.layout.specs)
-        for name, value in values.items():
-            self.image.set(name, value)
-        if gen is not None:
-            log.info(
-                "retain: restored %d value(s) from %s (seq %d)", len(values), gen.path.name, gen.seq
-            )
-        self.retain_seq = self._retain_store.seq
-        # a cold start commits its initial values at the first housekeeping
-        self._retain_last = self._retain_values() if gen is not None else None
-        if self._retain_bg:
-            self._retain_writer = RetainWriter(
-                self._retain_store, self._on_commit, self._on_retain_error
-            )
+        project = self.config.project
+        self.retain = RetentiveMemory(
+            RetainStore(project.data_dir),
+            self.image,
+            project.retain_interval_ms * 1_000_000,
+            self.clock.wall_time,
+            background=self._retain_bg,
+        )
+        self.retain.restore()
 
     # --- running ---
 
@@ -400,9 +395,7 @@ class ScanEngine:
         run.next_ns = nxt
 
     def _apply_safe(self, run: TaskRun) -> None:
-        img = self.image
-        for slot, value in run.safe:
-            img.view(slot)[slot.index] = value
+        run.safe.apply(self.image)
 
     # --- states and commands ---
 
@@ -488,7 +481,6 @@ class ScanEngine:
         img = self.image
         img.set("plc.state", self.state)
         img.set("plc.fault", self.state == STATE_FAULT)
-        img.set("plc.retain_error", self._retain_failed)
         self._plc_diag.write(self.plc_stats)
 
     def _diag_writer(self, *prefixes: str) -> DiagWriter:
@@ -501,53 +493,9 @@ class ScanEngine:
                 g[2].append(attr)
         return DiagWriter(groups)
 
-    # --- housekeeping: retain ---
-
-    def _retain_values(self) -> dict[str, bool | int | float]:
-        img = self.image
-        return {n: img.get(n) for n in self._retain_names}
+    # --- housekeeping ---
 
     def _housekeeping(self, now_ns: int) -> None:
-        if self._retain_store is None or now_ns < self._retain_next_ns:
-            return
-        self._retain_next_ns = now_ns + self.config.project.retain_interval_ms * 1_000_000
-        values = self._retain_values()
-        if values == self._retain_last:
-            return
-        self._retain_last = values
-        if self._retain_writer is not None:
-            self._retain_writer.submit(values, self.clock.wall_time())
-        else:
-            self._commit_now(values)
-
-    def _commit_now(self, values: dict[str, bool | int | float]) -> None:
-        assert self._retain_store is not None
-        try:
-            seq = self._retain_store.commit(values, self.clock.wall_time())
-        except OSError as exc:
-            self._on_retain_error(exc)
-            return
-        self._on_commit(seq, values)
-
-    def _on_commit(self, seq: int, values: dict[str, bool | int | float]) -> None:
-        self.retain_seq = seq
-        self._retain_failed = False
-        log.debug("retain: committed seq %d", seq)
-        if self.on_retain_commit is not None:
-            self.on_retain_commit(seq, values)
-
-    def _on_retain_error(self, exc: Exception) -> None:
-        self._retain_failed = True
-        log.error("retain: commit failed: %s", exc)
-
-    def _flush_retain_final(self) -> None:
-        if self._retain_store is None:
-            return
-        values = self._retain_values()
-        changed = values != self._retain_last
-        if self._retain_writer is not None:
-            self._retain_writer.close((values, self.clock.wall_time()) if changed else None)
-            self._retain_writer = None
-        elif changed:
-            self._commit_now(values)
-        self._retain_last = values
+        if self.retain is not None:
+            self.retain.housekeeping(now_ns)
+            self._h_retain_error.value = bool(self.retain.error)  # in the next snapshot
