@@ -10,8 +10,8 @@ A comm server is a class ``Server(config, gateway)`` with ``async start()`` (ret
 listens; raises on failure) and ``async stop()``, registered in ``SERVERS``.
 
 Layout: one sub-package per protocol (``modbus/``, ``opcua/``); what every door shares lives
-here in ``comm/`` itself (``passwords``: login hashes, ``throttle``: failed-login
-throttling), so a new door reuses it instead of copying it. Rule: comm imports the image and
+here in ``comm/`` itself (``access``: roles, rights and the login check; ``passwords``:
+login hashes; ``throttle``: failed-login throttling), so a new door reuses it instead of copying it. Rule: comm imports the image and
 the project floors, never the scan core or the runners: the gateway is its only way in.
 """
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from plc_runtime.comm.opcua import access as opcua_access
+from plc_runtime.comm import access as shared_access
 from plc_runtime.comm.opcua.access import PlcUserManager
 from plc_runtime.comm.passwords import hash_password
 from plc_runtime.comm.throttle import FORGET_S, MAX_NAMES, LoginThrottle
@@ -73,13 +73,13 @@ def test_memory_is_bounded_by_dropping_the_oldest_names() -> None:
 def counted(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     """Counts the password checks the user manager makes."""
     calls: list[str] = []
-    real = opcua_access.verify_password
+    real = shared_access.verify_password
 
     def verify(password: str, stored: str) -> bool:
         calls.append(password)
         return real(password, stored)
 
-    monkeypatch.setattr(opcua_access, "verify_password", verify)
+    monkeypatch.setattr(shared_access, "verify_password", verify)
     return calls
 
 

@@ -1,22 +1,11 @@
-"""Who may do what on the OPC UA server: users, roles and their rights.
+"""OPC UA sessions mapped onto the runtime's roles (``comm.access``).
 
 asyncua's defaults are replaced, never used: its ``PermissiveUserManager`` accepts the user
-"admin" with any password and grants it the Admin role. Here a login is checked against the
-salted hashes of ``comm.opcua.users``; nobody ever gets asyncua's Admin role (which may add
-and delete nodes), and anonymous sessions exist only with ``anonymous: read``.
-
-Rights, by role:
-
-============  =============================================================================
-viewer        browse, read, subscribe, HistoryRead
-operator      + write tags declared ``access: readwrite``; call the methods of
-              function-block instances (SetMode, StartPretuning, ... on a PID)
-engineer      everything: + the PLC object's Run, Stop, ResetFault and writes to the
-              runtime's own command tags (``plc.cmd_*``, ``task.*.cmd_*``)
-anonymous     as viewer (``anonymous: read``) or no session at all (``anonymous: off``)
-============  =============================================================================
-
-Tags declared ``access: read`` are read-only for every role (BadNotWritable).
+"admin" with any password and grants it the Admin role. Here a login is checked by
+``comm.access.Logins`` against the salted hashes of ``comm.opcua.users``; nobody ever gets
+asyncua's Admin role (which may add and delete nodes), and anonymous sessions exist only
+with ``anonymous: read``. Tags declared ``access: read`` are read-only for every role
+(BadNotWritable).
 """
 
 from __future__ import annotations
@@ -31,7 +20,7 @@ from asyncua.crypto.permission_rules import USER_TYPES, PermissionRuleset, User,
 from asyncua.server.user_managers import UserManager
 
 from ...project.loader import UserSpec
-from ..passwords import PasswordHashError, hash_password, verify_password
+from ..access import CALL, CALL_PLC, READ, ROLE_RIGHTS, WRITE, WRITE_SYSTEM, Logins
 from ..throttle import LoginThrottle
 
 __all__ = [
@@ -49,17 +38,6 @@ __all__ = [
 
 log = logging.getLogger("plc_runtime.comm.opcua")
 
-READ = "read"
-WRITE = "write"
-WRITE_SYSTEM = "write_system"
-CALL = "call"
-CALL_PLC = "call_plc"
-
-ROLE_RIGHTS: dict[str, frozenset[str]] = {
-    "viewer": frozenset({READ}),
-    "operator": frozenset({READ, WRITE, CALL}),
-    "engineer": frozenset({READ, WRITE, CALL, WRITE_SYSTEM, CALL_PLC}),
-}
 _ALL = ROLE_RIGHTS["engineer"]
 
 
@@ -89,11 +67,9 @@ class PlcUserManager(UserManager):
         anonymous: str,
         throttle: LoginThrottle | None = None,
     ) -> None:
-        self.users = {u.name: u for u in users}
+        self.logins = Logins(users, throttle, door="OPC UA", logger=log)
+        self.throttle = self.logins.throttle
         self.anonymous = anonymous
-        # verifying a made-up hash for unknown names keeps their timing like a real user's
-        self._dummy = hash_password("x" * 16)
-        self.throttle = throttle if throttle is not None else LoginThrottle()
 
     def get_user(
         self,
@@ -109,39 +85,10 @@ class PlcUserManager(UserManager):
                 )
             log.warning("OPC UA: anonymous login refused (anonymous: off)")
             return None
-        throttle = self.throttle
-        wait = throttle.locked_for(username)
-        if wait > 0.0:  # refused without spending a password check on it
-            log.warning(
-                "OPC UA: login refused for user '%s': locked for %.0f s more after %d failed "
-                "logins",
-                username,
-                wait,
-                throttle.failures(username),
-            )
+        role = self.logins.check(username, password)
+        if role is None:
             return None
-        spec = self.users.get(username)
-        try:
-            ok = verify_password(password or "", spec.password_hash if spec else self._dummy)
-        except PasswordHashError:
-            ok = False
-        if spec is None or not ok:
-            lock = throttle.failed(username)
-            if lock > 0.0:
-                log.warning(
-                    "OPC UA: login refused for user '%s' (%d failed logins: locked for %.0f s)",
-                    username,
-                    throttle.failures(username),
-                    lock,
-                )
-            else:
-                log.warning("OPC UA: login refused for user '%s'", username)
-            return None
-        throttle.succeeded(username)
-        log.info("OPC UA: user '%s' logged in (%s)", username, spec.role)
-        return PlcUser(
-            role=UserRole.User, name=username, plc_role=spec.role, rights=ROLE_RIGHTS[spec.role]
-        )
+        return PlcUser(role=UserRole.User, name=username, plc_role=role, rights=ROLE_RIGHTS[role])
 
 
 class PlcPermissions(PermissionRuleset):
