@@ -3,7 +3,11 @@
 Both sides get the same 49 rules (the paper's Table 1), the same seven triangular sets on
 [-6, 6] and the same 1201-point output universe. Printed, one JSON object per line:
 
-* ``fuzzy_eval``: one inference (our query-table lookup) vs one ``compute()``;
+* ``fuzzy_eval``: one inference (our query-table lookup) vs one ``compute()``: *not* the
+  same work (a table lookup against a full inference); the like-for-like row is
+* ``fuzzy_infer``: one exact online inference (``infer``: rule strengths, min/max
+  aggregation and the 1201-point centroid, as scikit-fuzzy does) vs one ``compute()``, on
+  the same points, with the largest difference in % of the output span;
 * ``fuzzy_step``: one whole FuzzyPID step (PID law included) vs one ``compute()``;
 * ``fuzzy_bank``: 1000 instances stepped by FuzzyPIDBank vs 1000 FuzzyPID steps;
 * ``fuzzy_accuracy``: the largest output difference from scikit-fuzzy over a grid of
@@ -26,7 +30,7 @@ import numpy as np
 
 from plc_runtime.blocks.fuzzy_bank import FuzzyPIDBank
 from plc_runtime.blocks.fuzzy_infer import KnowledgeBase, infer_many
-from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDParams
+from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDParams, infer
 from plc_runtime.blocks.fuzzy_rules import PAPER_RULES, SET_NAMES
 from plc_runtime.blocks.fuzzy_table import lookup, lookup_array, query_table
 
@@ -94,6 +98,15 @@ def main() -> None:
     t_ours = per_call_s(lambda k: lookup(table, *pts[k % 4096]), 20000)
     emit(figure="fuzzy_eval", ours_us=round(t_ours * 1e6, 2), skfuzzy_us=round(t_sk * 1e6, 1),
          ratio=round(t_sk / t_ours), goal=">= 1000")
+
+    infer(0.0, 0.0, kb)  # builds its precomputed matrices once, like the table above
+    t_inf = per_call_s(lambda k: infer(pts[k % 4096][0], pts[k % 4096][1], kb), 4000)
+    sk_pts = np.array([sk_eval(sim, *pts[k]) for k in range(40)]).T
+    inf_pts = np.array([infer(pts[k][0], pts[k][1], kb) for k in range(40)]).T
+    inf_span = 12.0  # the output universe [-6, 6]
+    emit(figure="fuzzy_infer", ours_us=round(t_inf * 1e6, 2), skfuzzy_us=round(t_sk * 1e6, 1),
+         ratio=round(t_sk / t_inf), goal=">= 1000", points=40,
+         max_diff_pct_span=round(float(np.abs(inf_pts - sk_pts).max() / inf_span * 100), 4))
 
     block = FuzzyPID(FuzzyPIDParams(kp0=1.0, ki0=0.5, kd0=0.05, output_lower=-100.0))
     inputs = [FuzzyPIDInputs(setpoint=float(a), pv=float(b) / 5.0) for a, b in pts]

@@ -15,16 +15,23 @@ computes the same sums in closed form: between two neighbouring output peaks the
 aggregate ``max(min(L_a, 1 - t), min(L_b, t))`` is at most four linear pieces, and a sum
 of a linear function over consecutive sample indices is an arithmetic series. It agrees
 with ``infer_many`` to rounding (about 1e-13) and is what the query table is built with.
+
+``ExactInference`` is the online form for one point at a time (``fuzzy_pid.infer``): the
+same literal min/max/centroid as ``infer_many``, with everything that does not depend on
+the inputs computed once: the output sets sampled on the 1201 points, each gain's rule ->
+consequent-set mask, and each input set's two sides as lines ``a + b x``. A call is then a
+handful of vectorised operations on arrays of 7, 49 and 3 x 7 x 1201 numbers.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
 
-from .fuzzy_rules import UNIVERSE, FuzzyConfigError, Memberships, RuleTable
+from .fuzzy_rules import UNIVERSE, FuzzyConfigError, Memberships, RuleTable, TriangleSets
 
 OUTPUT_POINTS = 1201
 
@@ -152,3 +159,61 @@ def surface(kb: KnowledgeBase, e_q: npt.ArrayLike, ec_q: npt.ArrayLike) -> Float
         for g in range(3):
             out[g, sl] = _centroids(kb.sets.out.peaks, kb.n_points, lv[g])
     return out.reshape((3, *shape))
+
+
+def _sides(sets: TriangleSets) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Each set's rising and falling side as lines a + b x (a saturating side is a=1, b=0),
+    so that grade(x) = clip(min(a_r + b_r x, a_f + b_f x), 0, 1), as ``TriangleSets.grades``.
+    """
+    a_r, b_r, a_f, b_f = (np.empty(7) for _ in range(4))
+    for i, ((left, right), peak) in enumerate(zip(sets.feet(), sets.peaks, strict=True)):
+        if np.isinf(left):
+            a_r[i], b_r[i] = 1.0, 0.0
+        else:
+            a_r[i], b_r[i] = -left / (peak - left), 1.0 / (peak - left)
+        if np.isinf(right):
+            a_f[i], b_f[i] = 1.0, 0.0
+        else:
+            a_f[i], b_f[i] = right / (right - peak), -1.0 / (right - peak)
+    return a_r, b_r, a_f, b_f
+
+
+class ExactInference:
+    """Mamdani inference at one point, literally as ``infer_many`` computes it, fast.
+
+    ``ExactInference(kb)(e_q, ec_q)`` returns (ΔKp, ΔKi, ΔKd) on [-6, 6], unscaled.
+    """
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        self.kb = kb
+        self.y = np.linspace(-UNIVERSE, UNIVERSE, kb.n_points)
+        self.mu_out = kb.sets.out.grades(self.y)  # (7 sets, n_points)
+        # mask[g, s, r] = 1 where rule r (= 7 EC + E) of gain g concludes set s
+        idx = kb.rules.indices.reshape(3, 49)
+        self.mask = (idx[:, None, :] == np.arange(7)[None, :, None]).astype(np.float64)
+        self.e_sides = _sides(kb.sets.e)
+        self.ec_sides = _sides(kb.sets.ec)
+        self._agg = np.empty((3, 7, kb.n_points))
+
+    @staticmethod
+    def _grades(sides: tuple[FloatArray, ...], x: float) -> FloatArray:
+        a_r, b_r, a_f, b_f = sides
+        g: FloatArray = np.minimum(a_r + b_r * x, a_f + b_f * x)
+        return np.clip(g, 0.0, 1.0, out=g)
+
+    def __call__(self, e_q: float, ec_q: float) -> tuple[float, float, float]:
+        e = min(max(float(e_q), -UNIVERSE), UNIVERSE)
+        ec = min(max(float(ec_q), -UNIVERSE), UNIVERSE)
+        w = np.minimum.outer(self._grades(self.ec_sides, ec), self._grades(self.e_sides, e))
+        # rule strengths are >= 0, so the max over a 0/1 mask is the max over the rules
+        # that conclude each set: the clip level of every output set, (3, 7)
+        lv = (self.mask * w.reshape(1, 1, 49)).max(axis=2)
+        agg = np.minimum(lv[:, :, None], self.mu_out[None], out=self._agg).max(axis=1)
+        out = (agg @ self.y) / agg.sum(axis=1)
+        return float(out[0]), float(out[1]), float(out[2])
+
+
+@lru_cache(maxsize=16)
+def exact_inference(kb: KnowledgeBase) -> ExactInference:
+    """The ``ExactInference`` of ``kb``, built once per knowledge base."""
+    return ExactInference(kb)

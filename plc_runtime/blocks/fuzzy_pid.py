@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
-from .fuzzy_infer import KnowledgeBase, infer_many
+from .fuzzy_infer import KnowledgeBase, exact_inference
 from .fuzzy_rules import PRESETS, FuzzyConfigError, Memberships, RuleSpec, RuleTable
 from .fuzzy_table import QueryTable, lookup, query_table
 from .fuzzy_vu import ContractionExpansion, VariableUniverse
@@ -69,11 +69,11 @@ def infer(
     """Reference Mamdani inference at one point: (ΔKp, ΔKi, ΔKd) on [−6, 6], unscaled.
 
     min for AND and implication, max aggregation, centroid over 1201 output points; the
-    paper's Table 1 and triangular sets unless ``kb`` says otherwise. Slow (it samples
-    the output universe); the block uses the query table instead.
+    paper's Table 1 and triangular sets unless ``kb`` says otherwise. Exact (it samples the
+    output universe, as ``infer_many``) and about 0.1 ms a call; the block's scan path uses
+    the query table instead.
     """
-    d = infer_many(kb, e_q, ec_q)
-    return float(d[0]), float(d[1]), float(d[2])
+    return exact_inference(kb)(e_q, ec_q)
 
 
 class FuzzyPIDInputError(ValueError):

@@ -65,6 +65,28 @@ def test_infer_random_points_and_classic_rules() -> None:
                                    rtol=0, atol=1e-9)
 
 
+def test_exact_inference_equals_the_reference_on_other_memberships() -> None:
+    """The precomputed online form against ``infer_many`` where the input sets are not the
+    paper's partition (uneven peaks, own half-widths: overlaps and gaps)."""
+    from plc_runtime.blocks.fuzzy_rules import Memberships, TriangleSets
+
+    sets = Memberships(
+        e=TriangleSets(peaks=(-6.0, -3.5, -1.0, 0.0, 0.5, 3.0, 6.0),
+                       half_widths=(1.0, 3.0, 0.7, 1.5, 2.5, 1.0, 2.0)),
+        ec=TriangleSets(peaks=(-5.0, -4.0, -2.0, 0.0, 2.0, 4.0, 5.5)),
+    )
+    kb = KnowledgeBase(CLASSIC_RULES, sets)
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-7.0, 7.0, size=(60, 2))
+    ref = infer_many(kb, pts[:, 0], pts[:, 1])
+    for k, (e, ec) in enumerate(pts):
+        got = infer(e, ec, kb)
+        if np.isnan(ref[:, k]).any():  # a point no rule covers (a gap between the sets)
+            assert np.isnan(got).all() or np.allclose(got, ref[:, k], equal_nan=True)
+            continue
+        np.testing.assert_allclose(got, ref[:, k], rtol=0, atol=1e-9)
+
+
 def test_infer_by_hand() -> None:
     # (0, 0): only rule (ZO, ZO) fires, fully: "0, 0, NS" -> centroids 0, 0, -2.
     np.testing.assert_allclose(infer(0.0, 0.0), (0.0, 0.0, -2.0), atol=1e-12)
