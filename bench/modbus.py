@@ -8,12 +8,15 @@ Run from the repository root::
 
 Each side runs in its own process with nothing else in it:
 
-* **runtime**: the default project (PI flow loop on the stub plant, 10 ms task) plus 125
+* **runtime**: the default project (the spray cascade on the simulated plant, 10 ms task) plus 125
   holding registers of mixed types, run by ``plc_runtime.runner.runtime.Runtime`` on the real
   clock, its Modbus server in the comm thread, every read answered from the latest
   snapshot through the gate and the datastore hook;
 * **bare**: a plain ``pymodbus`` ``ModbusTcpServer`` over a ``SimDevice`` with 125 holding
-  registers and no hook: the upper bound for pymodbus on this machine.
+  registers and no hook: pymodbus as it ships. It is *not* an upper bound for our side: the
+  runtime's server replaces pymodbus's request framer and its FC3/FC4 register encoder
+  (``comm/modbus/tcp.py``, ``comm/modbus/image.py``: one snapshot's registers encoded once
+  and sliced per request), so the two sides do different work per read.
 
 Clients are separate processes running a minimal blocking socket loop (one request in
 flight per client), so the client side costs little and is the same for both. The CPU
