@@ -23,7 +23,7 @@ from __future__ import annotations
 import itertools
 import math
 import threading
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
@@ -316,7 +316,9 @@ class WriteRejected(ValueError):
     """A whole write request refused. ``errors`` maps tag name to (reason, message).
 
     Reasons: 'unknown' (no such tag), 'access' (not writable by clients), 'type', 'range',
-    'nan' (not a finite number), 'empty' (nothing to write).
+    'nan' (not a finite number), 'empty' (nothing to write), 'busy' (too many writes
+    pending), 'timeout' (the engine did not latch it within the write timeout; it never
+    will), 'offline' (the engine is not running).
     """
 
     def __init__(self, errors: Mapping[str, tuple[str, str]]) -> None:
@@ -329,23 +331,96 @@ class WriteRejected(ValueError):
 
 _ticket_ids = itertools.count(1)
 
+# the life of a WriteTicket: PENDING -> LATCHED (the engine took it into its image) ->
+# APPLIED (a published snapshot shows it: the write is acknowledged); or PENDING ->
+# CANCELLED (its door gave up; the engine will never apply it); or LATCHED -> LOST (taken by
+# an engine that died before publishing it)
+PENDING, LATCHED, APPLIED, CANCELLED, LOST = "pending", "latched", "applied", "cancelled", "lost"
+_FINAL = frozenset({APPLIED, CANCELLED, LOST})
+
 
 @dataclass(eq=False)
 class WriteTicket:
-    """An accepted request, queued. The engine fills ``applied_cycle`` when it latches it."""
+    """An accepted request on its way to the engine, and how it ended.
+
+    The engine ``claim``s it at the input latch (False if it was cancelled: then it is
+    dropped), applies it, and calls ``mark_applied`` once the snapshot that shows it is
+    published. A door that waited too long calls ``cancel``: True means the engine will
+    never apply it, False that the engine already took it (wait for the outcome), None
+    (remote tickets only) that it cannot tell this moment (ask again). Claim and cancel
+    exclude each other, so a ticket is either applied or cancelled, never both.
+    """
 
     items: tuple[tuple[Slot, bool | int | float], ...]
     source: str
     id: int = field(default_factory=lambda: next(_ticket_ids))
     applied_cycle: int | None = None
+    state: str = PENDING
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _done: threading.Event = field(default_factory=threading.Event, repr=False)
+    _callbacks: list[Callable[[WriteTicket], None]] = field(default_factory=list, repr=False)
+
+    @property
+    def names(self) -> list[str]:
+        return [slot.spec.name for slot, _v in self.items]
+
+    def claim(self) -> bool:
+        """The engine takes it (PENDING -> LATCHED); False if it was cancelled meanwhile."""
+        with self._lock:
+            if self.state != PENDING:
+                return False
+            self.state = LATCHED
+            return True
 
     def mark_applied(self, cycle: int) -> None:
-        self.applied_cycle = cycle
+        """The snapshot of ``cycle``, now published, shows it."""
+        self._finish(APPLIED, cycle)
+
+    def mark_lost(self) -> None:
+        """Taken by an engine that is gone without publishing it."""
+        self._finish(LOST)
+
+    def cancel(self) -> bool | None:
+        """Give up on it: True if it will never be applied (it is CANCELLED now, or was
+        already lost), False if the engine took it; see the class docstring."""
+        with self._lock:
+            if self.state == PENDING:
+                self.state = CANCELLED
+            elif self.state in (LATCHED, APPLIED):
+                return False
+        self._fire()
+        return True
+
+    def _finish(self, state: str, cycle: int | None = None) -> None:
+        with self._lock:
+            if self.state in _FINAL:
+                return
+            self.state = state
+            if cycle is not None:
+                self.applied_cycle = cycle
+        self._fire()
+
+    def _fire(self) -> None:
+        with self._lock:
+            callbacks, self._callbacks = self._callbacks, []
         self._done.set()
+        for cb in callbacks:
+            cb(self)
+
+    def done(self) -> bool:
+        return self.state in _FINAL
+
+    def add_done_callback(self, fn: Callable[[WriteTicket], None]) -> None:
+        """Call ``fn(ticket)`` once it is applied, cancelled or lost (from whichever thread
+        finishes it; at once if it is finished already)."""
+        with self._lock:
+            if self.state not in _FINAL:
+                self._callbacks.append(fn)
+                return
+        fn(self)
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until the engine applied it (thread clients only; the engine never waits)."""
+        """Block until it is finished (thread clients only; the engine never waits)."""
         return self._done.wait(timeout)
 
 

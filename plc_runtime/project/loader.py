@@ -60,6 +60,8 @@ __all__ = [
     "with_overrides",
 ]
 
+DEFAULT_WRITE_TIMEOUT_MS = 500.0
+
 
 def load(path: str | Path) -> PlcConfig:
     p = Path(path)
@@ -197,6 +199,7 @@ class _Loader:
             data.get("instances") or [], {t.name for t in all_tags}, declared
         )
         io = self.build_io(data.get("io") or {})
+        write_timeout_ms = self.build_write_timeout(data.get("comm") or {}, tasks)
         if self.report.issues or io is None:
             return None
         return PlcConfig(
@@ -209,8 +212,25 @@ class _Loader:
             opcua=opcua,
             tags=tuple(all_tags),
             instances=tuple(instances),
+            write_timeout_ms=write_timeout_ms,
             tag_where=self.tag_rules.tag_where,
         )
+
+    def build_write_timeout(self, comm: dict[str, Any], tasks: list[TaskSpec]) -> float:
+        """``comm.write_timeout_ms``: by default 500 ms, or 3 cycles of the fastest task
+        (client writes are latched at every task's cycle) when that is longer."""
+        fastest = min((t.interval_ms for t in tasks), default=0.0)
+        default = max(DEFAULT_WRITE_TIMEOUT_MS, 3 * fastest)
+        if self.report.is_bad(("comm", "write_timeout_ms")) or "write_timeout_ms" not in comm:
+            return default
+        value = float(comm["write_timeout_ms"])
+        if value < fastest:
+            self.report.err(
+                ("comm", "write_timeout_ms"),
+                f"{value:g} ms is shorter than one cycle of the fastest task ({fastest:g} "
+                "ms): every client write would be refused; give at least 3 cycles",
+            )
+        return value
 
     def build_project(self, d: dict[str, Any]) -> ProjectSettings:
         if self.report.is_bad(("project",)):

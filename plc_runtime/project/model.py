@@ -135,6 +135,8 @@ class PlcConfig:
     opcua: OpcuaSettings
     tags: tuple[TagSpec, ...]  # user tags first, then the system tags
     instances: tuple[InstanceSpec, ...] = ()
+    # how long a client write waits for the engine to latch it before it is refused
+    write_timeout_ms: float = 500.0
     tag_where: dict[str, Where] = field(default_factory=dict, compare=False, repr=False)
 
     @property

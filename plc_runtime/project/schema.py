@@ -180,6 +180,13 @@ SCHEMA: dict[str, Any] = {
             "programs": {"type": "array", "items": PROGRAM_SCHEMA},
             "comm": _obj(
                 {
+                    "write_timeout_ms": {
+                        "type": "number",
+                        "exclusiveMinimum": 0,
+                        "description": "how long a client write may wait for the engine to "
+                        "latch it before it is refused (default: 500 ms, or 3 cycles of "
+                        "the fastest task if that is longer)",
+                    },
                     "modbus": _obj(
                         {
                             "enabled": _bool(),

@@ -13,7 +13,9 @@ the server shared its event loop, 2.5-3.7 ms when the server had its own thread,
   input latch;
 * the **comm process** runs the Modbus and OPC UA servers on an asyncio loop, reading
   snapshots from shared memory and sending validated writes over the socket, through a
-  ``ShmGateway`` that has the same doors as the engine;
+  ``ShmGateway`` that has the same doors as the engine; the engine marks each write it
+  took and published on a shared ``writebus.AckBoard``, which is what a client's OK waits
+  for (``comm.ack``);
 * the **supervisor** (the process you started) starts both, restarts a comm process that
   died while the scan keeps running, and if the engine process dies, publishes a FAULT
   snapshot (``plc.state`` = 2, the whole safe state of ``safestate``, every other tag at
@@ -49,14 +51,14 @@ from typing import Any
 from ..comm import enabled_servers
 from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
-from ..image.tags import Layout, ProcessImage, Snapshot, WriteRejected, WriteTicket, validate_writes
+from ..image.tags import Layout, ProcessImage, Snapshot, WriteTicket, validate_writes
 from ..project.loader import PlcConfig
 from ..scan.clock import RealClock
 from ..scan.engine import ScanEngine
 from ..scan.retain import RetainNotSaved
 from .runtime import stop_on_signals
 from .shm import ShmSnapshots
-from .writebus import WriteInbox, WriteOutbox
+from .writebus import AckBoard, WriteInbox, WriteOutbox
 
 log = logging.getLogger("plc_runtime.runner.split")
 
@@ -126,9 +128,11 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
     log.info("engine process priority: %s; memory %s", _engine_priority(), _lock_memory())
     eng = ScanEngine(config, RealClock(), start_state=start_state)
     shm = ShmSnapshots(eng.layout, [t.name for t in config.tasks], name=shm_name)
-    inbox = WriteInbox(inbox_path, eng.layout)
+    board = AckBoard(_board_path(inbox_path))
+    inbox = WriteInbox(inbox_path, eng.layout, board)
     eng.inbound.append(inbox.drain)
     eng.publishers.append(shm.publish)
+    eng.publishers.append(inbox.acknowledge)  # after the snapshot is out: acknowledged
     # benchmarks ask for every cycle's wake-up lateness of the first task (ms, float64 file)
     lateness_log = os.environ.get("PLC_LATENESS_LOG")
     samples = array.array("d")
@@ -156,6 +160,7 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
             code = EXIT_RETAIN_NOT_SAVED  # close() logged which values
         finally:
             inbox.close()
+            board.close()
             shm.close()
             if lateness_log:
                 Path(lateness_log).write_bytes(samples.tobytes())
@@ -163,8 +168,14 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
         sys.exit(code)
 
 
+def _board_path(inbox_path: str) -> str:
+    return str(Path(inbox_path).with_suffix(".ack"))
+
+
 class ShmGateway:
-    """The engine's doors, seen from the comm process."""
+    """The engine's doors, seen from the comm process. ``submit`` must be called from the
+    event loop the outbox belongs to; the ticket it returns is finished (applied, or lost
+    when the engine went away) by that loop, and cancelled through the ack board."""
 
     def __init__(self, layout: Layout, snapshots: ShmSnapshots, outbox: WriteOutbox) -> None:
         self.layout = layout
@@ -178,13 +189,7 @@ class ShmGateway:
                source: str = "client", allow_read_only: bool = False) -> WriteTicket:
         ticket = validate_writes(self.layout, writes, source=source,
                                  allow_read_only=allow_read_only)
-        items = [(slot.spec.name, value) for slot, value in ticket.items]
-        try:
-            self._outbox.send(source, items)
-        except ConnectionError:
-            raise WriteRejected({n: ("offline", "the scan engine is not running; nothing "
-                                 "was written") for n, _v in items}) from None
-        return ticket
+        return self._outbox.send(source, ticket.items)
 
     def command(self, what: str, task: str | None = None) -> WriteTicket:
         name = f"plc.cmd_{what}" if task is None else f"task.{task}.cmd_{what}"
@@ -200,7 +205,8 @@ def comm_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
         os.nice(5)  # under CPU contention the scan wins over the protocol servers
     layout = Layout(config.tags)
     snapshots = ShmSnapshots(layout, [t.name for t in config.tasks], name=shm_name)
-    outbox = WriteOutbox(inbox_path)
+    board = AckBoard(_board_path(inbox_path))
+    outbox = WriteOutbox(inbox_path, board)
     gateway = ShmGateway(layout, snapshots, outbox)
     servers = enabled_servers(config, gateway)
 
@@ -225,11 +231,12 @@ def comm_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
                     await server.stop()
                 except Exception as exc:
                     log.error("stopping %s failed: %r", server.name, exc)
+            await outbox.close()
 
     try:
         asyncio.run(serve())
     finally:
-        outbox.close()
+        board.close()
         snapshots.close()
 
 
@@ -322,6 +329,7 @@ class SplitRuntime:
         self._ready: MPQueue[Any] = self.ctx.Queue()
         self._tmp = tempfile.mkdtemp(prefix="plc-")  # short path: AF_UNIX limits it to 108
         self.inbox_path = str(Path(self._tmp) / "writes.sock")
+        AckBoard.create(_board_path(self.inbox_path))
         self.shm = ShmSnapshots(self.layout, [t.name for t in self.config.tasks], create=True)
         self.shm.publish(ProcessImage(self.layout).freeze(wall_time=time.time()))
         t0 = time.monotonic()

@@ -99,6 +99,7 @@ class ScanEngine:
         self.image = image or ProcessImage(self.layout)
         self.driver = driver or config.io.cls(config.io.params)
         self.writes = WriteQueue()
+        self._latched: list[WriteTicket] = []  # taken at this cycle's latch, not yet published
         self.cycle = 0
         self.plc_state = start_state
         # extra doors: more write sources drained at each latch (e.g. a WriteInbox from a comm
@@ -326,6 +327,10 @@ class ScanEngine:
             task=run.spec.name,
             faults=self.driver.faults(),
         )
+        if self._latched:  # acknowledged once a published snapshot shows them
+            latched, self._latched = self._latched, []
+            for ticket in latched:
+                ticket.mark_applied(self.cycle)
         for publish in self.publishers:
             publish(snap)
         self._housekeeping(end)
@@ -337,9 +342,11 @@ class ScanEngine:
         if tickets:
             img = self.image
             for ticket in tickets:
+                if not ticket.claim():
+                    continue  # its door gave up waiting and refused it: never apply it
                 for slot, value in ticket.items:
                     img.view(slot)[slot.index] = value
-                ticket.mark_applied(self.cycle)
+                self._latched.append(ticket)
             self._commands()
         dt_io = (deadline - self._last_latch_ns) / 1e9 if self._last_latch_ns is not None else 0.0
         self._last_latch_ns = deadline

@@ -11,9 +11,10 @@ import contextlib
 import os
 import shutil
 import struct
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.engine import ScanEngine
 
 HERE = Path(__file__).resolve().parent
+R = TypeVar("R")
 
 # (IEC type, struct format, holding address, input address, a value that fills every word)
 TYPES: list[tuple[str, str, int, int, int | float]] = [
@@ -137,10 +139,29 @@ class Served:
         for _ in range(n):
             self.engine.step()
 
+    async def latched(self, request: Awaitable[R], steps: int = 1) -> R:
+        """A client write answered as the runtime answers it: only after the scan that
+        latches it. Checks that no answer came before that scan, then steps the engine."""
+        task = asyncio.ensure_future(request)
+        await until_queued(self.engine, task)
+        assert not task.done(), "a write was answered before the engine latched it"
+        self.step(steps)
+        return await asyncio.wait_for(task, 5.0)
+
     def force(self, name: str, value: bool | int | float) -> None:
         """Set a tag in the live image and publish it with one scan."""
         self.engine.image.set(name, self.engine.layout.specs[name].check(value))
         self.engine.step()
+
+
+async def until_queued(engine: ScanEngine, task: asyncio.Future[object]) -> None:
+    """Wait (up to 5 s of the loop's time) until a write waits in the engine's queue, or
+    ``task`` finished without one (a refusal)."""
+    for _ in range(5000):
+        if len(engine.writes) or task.done():
+            return
+        await asyncio.sleep(0.001)
+    raise AssertionError("no write reached the engine's queue in 5 s")
 
 
 @contextlib.asynccontextmanager

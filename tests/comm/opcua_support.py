@@ -1,15 +1,19 @@
 """The server side of the OPC UA tests: the test project, a plant, and a running server.
 
-The engine runs on a ``VirtualClock`` and only moves when a test calls ``step``; the OPC UA
-server runs on its own thread and loop (``runtime.CommThread``, as in production) on
-127.0.0.1 with a port the OS picks. ``publish()`` runs one publish on the server's loop and
-returns once the snapshot is in the address space, so a test needs no sleeps for reads.
+The engine runs on a ``VirtualClock`` and only moves when a test calls ``step``, or when a
+client write waits for it: a client's Write is answered only once the engine latched it, so
+a helper thread (``latcher``) runs one cycle whenever a write waits in the engine's queue
+(the test's own steps and the helper's are serialised). The OPC UA server runs on its own
+thread and loop (``runtime.CommThread``, as in production) on 127.0.0.1 with a port the OS
+picks. ``publish()`` runs one publish on the server's loop and returns once the snapshot is
+in the address space, so a test needs no sleeps for reads.
 """
 
 from __future__ import annotations
 
 import asyncio
 import dataclasses
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -67,6 +71,17 @@ class RunningServer:
         self.engine.start()
         self.server = OpcuaServer(cfg, self.engine)
         self.comm = CommThread([self.server])
+        self.lock = threading.Lock()  # one engine cycle at a time (test or latcher)
+        self.latches = 0  # cycles the latcher ran for waiting client writes
+        self._stop = threading.Event()
+        self._latcher = threading.Thread(target=self._latch_waiting, daemon=True)
+
+    def _latch_waiting(self) -> None:
+        while not self._stop.wait(0.002):
+            if len(self.engine.writes):
+                with self.lock:
+                    self.engine.step()
+                    self.latches += 1
 
     @property
     def url(self) -> str:
@@ -77,8 +92,9 @@ class RunningServer:
 
     def step(self, n: int = 1) -> None:
         """Run ``n`` engine cycles, then publish the last one."""
-        for _ in range(n):
-            self.engine.step()
+        with self.lock:
+            for _ in range(n):
+                self.engine.step()
         self.publish()
 
     def publish(self) -> int:
@@ -93,8 +109,11 @@ class RunningServer:
 def running(cfg: PlcConfig) -> Iterator[RunningServer]:
     rs = RunningServer(cfg)
     rs.comm.start()
+    rs._latcher.start()
     try:
         yield rs
     finally:
+        rs._stop.set()
+        rs._latcher.join(5)
         rs.comm.stop()
         rs.engine.close()

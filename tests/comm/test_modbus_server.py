@@ -1,7 +1,9 @@
 """The Modbus TCP server over loopback with the pymodbus client (and raw frames).
 
 The engine runs on the virtual clock and the test steps it, so "applied at the next latch"
-is checked exactly: a write is invisible before the next scan and visible after it.
+is checked exactly: a write is answered only after the scan that latches it
+(``Served.latched`` checks that no answer comes before), and a read right after the answer
+shows the value.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from modbus_support import (
     regs_of,
     served,
     types_yaml,
+    until_queued,
     value_of,
 )
 from pymodbus.client import AsyncModbusTcpClient
@@ -87,23 +90,20 @@ async def test_writes_every_type_and_applies_at_the_next_latch(tmp_path: Path, o
                 name = f"rw.{typ.lower()}"
                 regs = regs_of(fmt, v, order)
                 if len(regs) == 1:
-                    rr = await c.write_register(h_addr, regs[0], device_id=1)  # FC6
+                    rr = await s.latched(c.write_register(h_addr, regs[0], device_id=1))  # FC6
                     assert not rr.isError() and rr.registers == regs  # the echo
                 else:
-                    rr = await c.write_registers(h_addr, regs, device_id=1)  # FC16
+                    rr = await s.latched(c.write_registers(h_addr, regs, device_id=1))  # FC16
                     assert not rr.isError(), typ
-                before = await c.read_holding_registers(h_addr, count=len(regs), device_id=1)
-                assert s.engine.snapshot()[name] == 0  # queued, not applied yet
-                assert before.registers == [0] * len(regs)
-                s.step()
+                # answered once the snapshot shows it: a read right after sees the value
                 assert s.engine.snapshot()[name] == stored(typ, v), typ
                 after = await c.read_holding_registers(h_addr, count=len(regs), device_id=1)
                 assert value_of(fmt, after.registers, order) == stored(typ, v)
-            rr = await c.write_coil(1, True, device_id=1)  # FC5
+            rr = await s.latched(c.write_coil(1, True, device_id=1))  # FC5
             assert not rr.isError() and rr.bits[0] is True
-            rr = await c.write_coils(0, [True, False, True], device_id=1)  # FC15, one request
+            # FC15, one request
+            rr = await s.latched(c.write_coils(0, [True, False, True], device_id=1))
             assert not rr.isError()
-            s.step()
             snap = s.engine.snapshot()
             assert (snap["rw.flag0"], snap["rw.flag1"], snap["rw.flag2"]) == (True, False, True)
             rb = await c.read_coils(0, count=3, device_id=1)
@@ -122,9 +122,8 @@ async def test_fc16_is_all_or_nothing(tmp_path: Path) -> None:
             snap = s.engine.snapshot()
             assert [snap[n] for n in ("rw.dint", "rw.udint", "rw.dword", "rw.real")] == [0] * 4
             regs[-2:] = regs_of("f", 50.0)
-            rr = await c.write_registers(3, regs, device_id=1)
+            rr = await s.latched(c.write_registers(3, regs, device_id=1))
             assert not rr.isError()
-            s.step()
             snap = s.engine.snapshot()
             assert [snap[n] for n in ("rw.dint", "rw.udint", "rw.dword", "rw.real")] == [
                 5,
@@ -207,15 +206,16 @@ async def test_exceptions_for_frames_a_client_library_will_not_send(
 async def test_a_full_write_queue_answers_busy(tmp_path: Path) -> None:
     async with served(load_project(types_yaml(), tmp_path)) as s:
         s.engine.writes.maxlen = 1
-        async with client_of(s) as c:
-            assert not (await c.write_register(0, 1, device_id=1)).isError()
-            rr = await c.write_register(1, 2, device_id=1)  # the queue holds one request
+        async with client_of(s) as c, client_of(s) as c2:
+            first = asyncio.ensure_future(c.write_register(0, 1, device_id=1))
+            await until_queued(s.engine, first)
+            rr = await c2.write_register(1, 2, device_id=1)  # the queue holds one request
             assert rr.isError() and rr.exception_code == 6
             s.step()
+            assert not (await first).isError()
             snap = s.engine.snapshot()
             assert (snap["rw.int"], snap["rw.uint"]) == (1, 0)
-            assert not (await c.write_register(1, 2, device_id=1)).isError()
-            s.step()
+            assert not (await s.latched(c2.write_register(1, 2, device_id=1))).isError()
             assert s.engine.snapshot()["rw.uint"] == 2
 
 
@@ -273,12 +273,10 @@ async def test_register_responses_on_the_wire(tmp_path: Path) -> None:
 async def test_fc5_accepts_exactly_ff00_and_0000(tmp_path: Path) -> None:
     async with served(load_project(types_yaml(), tmp_path)) as s:
         on = struct.pack(">BHH", 5, 2, 0xFF00)
-        assert await raw_request(s.port, on) == on  # normal response: the request echoed
-        s.step()
+        assert await s.latched(raw_request(s.port, on)) == on  # the request echoed
         assert s.engine.snapshot()["rw.flag2"] is True
         off = struct.pack(">BHH", 5, 2, 0x0000)
-        assert await raw_request(s.port, off) == off
-        s.step()
+        assert await s.latched(raw_request(s.port, off)) == off
         assert s.engine.snapshot()["rw.flag2"] is False
 
 
@@ -314,9 +312,8 @@ async def test_holding_mirror_serves_inputs_to_fc3_read_only(tmp_path: Path) -> 
             assert value_of("i", fc3.registers[3:5]) == -77
             rr = await c.write_registers(109, regs_of("f", 1.0), device_id=1)
             assert rr.isError() and rr.exception_code == 2
-            rr = await c.write_registers(9, regs_of("f", 1.0), device_id=1)  # a real holding
-            assert not rr.isError()
-        s.step()
+            rr = await s.latched(c.write_registers(9, regs_of("f", 1.0), device_id=1))
+            assert not rr.isError()  # a real holding register
         assert s.engine.snapshot()["ro.real"] == 12.5
 
 
@@ -341,9 +338,8 @@ async def test_system_tags_are_served(tmp_path: Path) -> None:
             assert value_of("I", rr.registers[1:3]) == s.engine.snapshot().cycle == 5
             rr = await c.read_discrete_inputs(9000, count=2, device_id=1)
             assert rr.bits[:2] == [False, False]  # plc.fault, plc.retain_error
-            rr = await c.write_coil(9001, True, device_id=1)  # plc.cmd_stop
+            rr = await s.latched(c.write_coil(9001, True, device_id=1))  # plc.cmd_stop
             assert not rr.isError()
-            s.step()
             rr = await c.read_input_registers(9000, count=1, device_id=1)
             assert rr.registers == [0]  # STOP
             rr = await c.read_coils(9001, count=1, device_id=1)

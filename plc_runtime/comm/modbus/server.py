@@ -11,15 +11,21 @@ How it meets the engine, through the gateway's two doors only:
 * **Reads** (FC1-4): the pymodbus datastore hook fills the requested registers from the
   latest snapshot, encoded once per snapshot and table (``TableImage``), so a request never
   mixes two scans and many clients share one encoding.
-* **Writes** (FC5, 6, 15, 16): decoded into tag values and handed to ``gateway.submit`` as
-  one request: type, range and access are checked for all values together, and an accepted
-  request is applied at the next input latch, all at once. A refused request changes
+* **Writes** (FC5, 6, 15, 16): decoded into tag values and handed to the write door
+  (``comm.ack.WriteDoor``) as one request: type, range and access are checked for all
+  values together, and an accepted request is applied at the next input latch, all at
+  once. The response is sent only once the engine has latched it and published the
+  snapshot that shows it (a read right after the response sees the value); if the engine
+  does not take it within ``comm.write_timeout_ms`` the answer is exception 06 and the
+  write is never applied. Other requests of the same connection wait behind it (Modbus TCP
+  answers in order); other connections, and reads, do not. A refused request changes
   nothing; pymodbus' own register copy is scratch space, refilled from the snapshot on
   every read.
 
 Exception codes: see ``modbus_map`` (01 function / read-only server, 02 address / partial
-value / read-only place, 03 quantity / value, 06 write queue full, 0B another unit id);
-an unexpected error in the hook is answered 04 by pymodbus and logged.
+value / read-only place, 03 quantity / value, 04 the engine is not running, 06 the engine
+did not take the write in time or too many writes wait, 0B another unit id); an unexpected
+error in the hook is answered 04 by pymodbus and logged.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from pymodbus.simulator import DataType, SimData, SimDevice
 from ...image.tags import WriteRejected
 from ...project.loader import PlcConfig
 from .. import Gateway
+from ..ack import WriteDoor
 from .image import TableImage
 from .regmap import (
     FC_TABLE,
@@ -50,19 +57,23 @@ __all__ = ["ModbusServer", "exception_for_rejection"]
 log = logging.getLogger("plc_runtime.comm.modbus")
 
 _ADDRESS_REASONS = frozenset({"unknown", "access"})
+_BUSY_REASONS = frozenset({"busy", "timeout"})
 
 
 def exception_for_rejection(exc: WriteRejected) -> ExceptionCode:
     """The Modbus exception for a write the gateway refused.
 
-    02 if a tag is unknown or not writable (the map should have caught it), 06 if the write
-    queue is full, else 03 (a value of the wrong type, out of range, or not finite).
+    02 if a tag is unknown or not writable (the map should have caught it), 06 if the
+    engine did not latch it within the write timeout or too many writes wait, 04 if the
+    engine is not running, else 03 (a value of the wrong type, out of range, or not finite).
     """
     reasons = {reason for reason, _msg in exc.errors.values()}
     if reasons & _ADDRESS_REASONS:
         return ExceptionCode.ILLEGAL_DATA_ADDRESS
-    if "busy" in reasons:
+    if reasons & _BUSY_REASONS:
         return ExceptionCode.SERVER_DEVICE_BUSY
+    if "offline" in reasons:
+        return ExceptionCode.SERVER_DEVICE_FAILURE
     return ExceptionCode.ILLEGAL_DATA_VALUE
 
 
@@ -90,6 +101,7 @@ class ModbusServer:
         self.config = config
         self.settings = config.modbus
         self.gateway = gateway
+        self.door = WriteDoor(gateway, config.write_timeout_ms / 1000.0)
         self.map = RegisterMap(config.tags, holding_mirror=self.settings.holding_mirror)
         self.images = {
             name: TableImage(self.map.table(name), gateway.layout, self.settings.word_order)
@@ -191,7 +203,7 @@ class ModbusServer:
         if set_values is None:
             self._fill(function_code, start_address, address, count, registers)
             return None
-        return self._write(function_code, address, set_values)
+        return await self._write(function_code, address, set_values)
 
     def _fill(
         self, function_code: int, start: int, address: int, count: int, registers: list[int]
@@ -205,12 +217,12 @@ class ModbusServer:
             self.gateway.snapshot(), word, count
         )
 
-    def _write(
+    async def _write(
         self, function_code: int, address: int, values: list[int] | list[bool]
     ) -> ExcCodes | None:
         try:
             writes = self.map.decode_write(function_code, address, values, self.settings.word_order)
-            self.gateway.submit(writes, source="modbus")
+            await self.door.write(writes, source="modbus")
         except Refused as exc:
             self.stats[f"exception_{exc.code:02x}"] += 1
             log.debug("Modbus: write FC%d at %d refused: %s", function_code, address, exc)

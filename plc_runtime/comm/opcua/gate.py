@@ -6,25 +6,31 @@ exact DataType (a node that does not exist answers ``BadNodeIdUnknown``, one tha
 a tag ``BadNotWritable``); then the gateway validates the values (range, finiteness) as
 one request.
 If any item fails, nothing is queued: the failing items answer their own status code and the
-others ``BadRequestNotAllowed`` ("the request as a whole was refused"). Accepted values are
-applied by the engine at the next input latch and published from the next snapshot.
+others ``BadRequestNotAllowed`` ("the request as a whole was refused"). Accepted values go
+through the write door (``comm.ack``): the engine applies them at the next input latch,
+and the Write answers Good only once the snapshot that shows them is published. If the
+engine does not take them within ``comm.write_timeout_ms``, every item answers
+``BadTimeout`` and nothing is applied, then or later; an engine that is not running
+answers ``BadResourceUnavailable``, as does a server with too many writes waiting.
 
 Method calls on function-block instances become writes of the instance's pin tags through
-the same door (e.g. SetMode(3) -> {Mode: 3, ModeActivate: TRUE}); the owning program passes
-them to the block and resets ModeActivate / ErrorAck. A method whose pin is not wired answers
-``BadNotSupported``. The PLC object's Run / Stop / ResetFault go to ``gateway.command``.
+the same door and are acknowledged the same way (e.g. SetMode(3) -> {Mode: 3, ModeActivate:
+TRUE}); the owning program passes them to the block and resets ModeActivate / ErrorAck. A
+method whose pin is not wired answers ``BadNotSupported``. The PLC object's Run / Stop /
+ResetFault are the gateway's commands, through the same door.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Coroutine, Mapping, Sequence
+from typing import Any
 
 from asyncua import ua
 
 from ...image.tags import WriteRejected
 from ...image.tagspec import TagSpec
-from .. import Gateway
+from ..ack import WriteDoor
 from .access import CALL, CALL_PLC, WRITE, WRITE_SYSTEM
 from .model import IEC_VARIANT, MethodBinding
 
@@ -40,6 +46,8 @@ _REASON_STATUS = {
     "range": _S.BadOutOfRange,
     "nan": _S.BadOutOfRange,
     "busy": _S.BadResourceUnavailable,
+    "timeout": _S.BadTimeout,
+    "offline": _S.BadResourceUnavailable,
 }
 
 
@@ -66,16 +74,16 @@ class WriteGate:
 
     def __init__(
         self,
-        gateway: Gateway,
+        door: WriteDoor,
         node_tags: Mapping[ua.NodeId, TagSpec],
         exists: Callable[[ua.NodeId], bool] | None = None,
     ) -> None:
-        self.gateway = gateway
+        self.door = door
         self.node_tags = node_tags
         # whether a node that is not a tag exists at all (BadNodeIdUnknown if not)
         self.exists = exists or (lambda _nodeid: True)
 
-    def write(
+    async def write(
         self, rights: frozenset[str], nodes: Sequence[ua.WriteValue], who: str = ""
     ) -> list[ua.StatusCode]:
         codes: list[int] = []
@@ -93,7 +101,7 @@ class WriteGate:
             return []
         if all(c == 0 for c in codes):
             try:
-                self.gateway.submit(pairs, source="opcua")
+                await self.door.write(pairs, source="opcua")
                 log.info("OPC UA write by %s: %s", who or "?", dict(pairs))
                 return [ua.StatusCode() for _ in nodes]
             except WriteRejected as exc:
@@ -138,8 +146,8 @@ class WriteGate:
 class MethodGate:
     """Runs the PLC's and the function blocks' methods for a user with some rights."""
 
-    def __init__(self, gateway: Gateway, methods: Mapping[ua.NodeId, MethodBinding]) -> None:
-        self.gateway = gateway
+    def __init__(self, door: WriteDoor, methods: Mapping[ua.NodeId, MethodBinding]) -> None:
+        self.door = door
         self.methods = methods
 
     def handles(self, method_id: ua.NodeId) -> bool:
@@ -149,7 +157,7 @@ class MethodGate:
         binding = self.methods[method_id]
         return (CALL_PLC if binding.instance is None else CALL) in rights
 
-    def call(
+    async def call(
         self, rights: frozenset[str], req: ua.CallMethodRequest, who: str = ""
     ) -> ua.CallMethodResult:
         res = ua.CallMethodResult()
@@ -171,7 +179,7 @@ class MethodGate:
             return res
         if binding.instance is None:
             what = {"Run": "run", "Stop": "stop", "ResetFault": "reset"}[binding.name]
-            return self._submit(res, lambda: self.gateway.command(what), binding, who)
+            return await self._submit(res, self.door.command(what), binding, who)
         if want and (args[0].VariantType != ua.VariantType.Int32 or args[0].is_array):
             res.StatusCode = ua.StatusCode(_S.BadInvalidArgument)
             res.InputArgumentResults = [ua.StatusCode(_S.BadTypeMismatch)]
@@ -180,9 +188,9 @@ class MethodGate:
         if writes is None:
             res.StatusCode = ua.StatusCode(_S.BadNotSupported)
             return res
-        return self._submit(
+        return await self._submit(
             res,
-            lambda: self.gateway.submit(writes, source="opcua", allow_read_only=True),
+            self.door.write(writes, source="opcua", allow_read_only=True),
             binding,
             who,
             arg_pin=binding.instance.pin("Mode") if want else None,
@@ -201,16 +209,16 @@ class MethodGate:
         value = {"StartPretuning": 1, "StartFineTuning": 2}.get(binding.name, mode)
         return {mode_tag: value, activate: True}
 
-    def _submit(
+    async def _submit(
         self,
         res: ua.CallMethodResult,
-        action: Callable[[], object],
+        action: Coroutine[Any, Any, object],
         binding: MethodBinding,
         who: str,
         arg_pin: str | None = None,
     ) -> ua.CallMethodResult:
         try:
-            action()
+            await action
         except WriteRejected as exc:
             reason = next(iter(exc.errors.values()))[0]
             if arg_pin is not None and arg_pin in exc.errors:  # the Mode argument was bad

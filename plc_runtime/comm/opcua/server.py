@@ -26,6 +26,7 @@ from asyncua.crypto.security_policies import SECURITY_POLICY_TYPE_MAP
 
 from ...project.loader import PlcConfig
 from .. import Gateway
+from ..ack import WriteDoor
 from .access import PlcPermissions, PlcUserManager, rights_of
 from .aspace import close_cache
 from .gate import MethodGate, WriteGate
@@ -54,6 +55,7 @@ class OpcuaServer:
     def __init__(self, config: PlcConfig, gateway: Gateway) -> None:
         self.config = config
         self.gateway = gateway
+        self.door = WriteDoor(gateway, config.write_timeout_ms / 1000.0)
         self.settings = config.opcua
         fastest = min((t.interval_ms for t in config.tasks), default=100.0)
         self.publish_interval_ms = max(MIN_PUBLISH_MS, fastest)
@@ -210,8 +212,8 @@ class OpcuaServer:
         plan = self.plan = plan_model(self.config, self.ns, snap, self.publish_interval_ms)
         await add_model(server.iserver.isession, plan)
         aspace = server.iserver.aspace
-        write_gate = WriteGate(self.gateway, plan.node_tags, lambda nodeid: nodeid in aspace)
-        method_gate = MethodGate(self.gateway, plan.methods)
+        write_gate = WriteGate(self.door, plan.node_tags, lambda nodeid: nodeid in aspace)
+        method_gate = MethodGate(self.door, plan.methods)
         for nodeid, binding in plan.methods.items():
             server.link_method(server.get_node(nodeid), self._internal_method(method_gate, binding))
         if self.history is not None:
@@ -234,7 +236,7 @@ class OpcuaServer:
             req = ua.CallMethodRequest(
                 ObjectId=parent, MethodId=binding.nodeid, InputArguments=list(args)
             )
-            return gate.call(rights_of(_INTERNAL_USER), req, "server")
+            return await gate.call(rights_of(_INTERNAL_USER), req, "server")
 
         return call
 

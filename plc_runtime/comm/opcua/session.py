@@ -69,7 +69,7 @@ class PlcSession(InternalSession):
         gate = self.iserver.write_gate
         if gate is None:
             return [ua.StatusCode(ua.StatusCodes.BadInvalidState) for _ in params.NodesToWrite]
-        return gate.write(rights_of(self.user), params.NodesToWrite, self._who())
+        return await gate.write(rights_of(self.user), params.NodesToWrite, self._who())
 
     async def call(self, params: list[ua.CallMethodRequest]) -> list[ua.CallMethodResult]:
         gate = self.iserver.method_gate
@@ -79,7 +79,7 @@ class PlcSession(InternalSession):
         results: list[ua.CallMethodResult] = []
         for req in params:
             if gate.handles(req.MethodId):
-                results.append(gate.call(rights, req, self._who()))
+                results.append(await gate.call(rights, req, self._who()))
             else:  # the server's standard methods (GetMonitoredItems, ...)
                 results.extend(await super().call([req]))
         return results
