@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
 import threading
@@ -12,11 +13,11 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
-from plc_runtime.image.tags import Snapshot
+from plc_runtime.image.tags import APPLIED, Snapshot, validate_writes
 from plc_runtime.project.loader import load, with_overrides
 from plc_runtime.runner.shm import ShmSnapshots
 from plc_runtime.runner.split import SplitRuntime
-from plc_runtime.runner.writebus import WriteOutbox
+from plc_runtime.runner.writebus import AckBoard, WriteOutbox
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -28,6 +29,22 @@ def wait_for(pred: Callable[[], bool], timeout: float = 20.0, what: str = "") ->
             return
         time.sleep(0.02)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+async def write_through_bus(rt: SplitRuntime, writes: dict[str, object]) -> str:
+    """Send one request over the runtime's write bus, as its comm process does; its outcome."""
+    board = AckBoard(str(Path(rt.inbox_path).with_suffix(".ack")))
+    out = WriteOutbox(rt.inbox_path, board)
+    try:
+        ticket = out.send("test", validate_writes(rt.layout, writes).items)
+        for _ in range(1000):
+            if ticket.done():
+                break
+            await asyncio.sleep(0.01)
+        return ticket.state
+    finally:
+        await out.close()
+        board.close()
 
 
 @pytest.mark.slow
@@ -59,12 +76,10 @@ def test_engine_death_shows_fault_and_restarts_in_stop(tmp_path: Path) -> None:
         wait_for(lambda: snap().cycle > c1 + 5, what="cycles in STOP")
         assert snap()["spray.pump_speed"] == 0.0
         # an operator returns it to RUN through the write door
-        out = WriteOutbox(rt.inbox_path)
-        out.send("test", [("plc.cmd_run", True)])
-        wait_for(lambda: snap()["plc.state"] == STATE_RUN, what="RUN")
+        assert asyncio.run(write_through_bus(rt, {"plc.cmd_run": True})) == APPLIED
+        assert snap()["plc.state"] == STATE_RUN  # acknowledged: the snapshot shows it
         wait_for(lambda: snap()["spray.pump_speed"] > 0, what="pump running again")
         assert rt.engine_restarts == 1
-        out.close()
         reader.close()
     finally:
         rt.stop()
