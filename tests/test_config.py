@@ -202,3 +202,14 @@ def test_every_error_is_reported_even_beside_a_missing_key_or_a_reserved_name() 
     assert got[3].startswith("p.yaml:6:12: tags[0].name: 'plc.mine': the prefixes plc. and task.")
     assert got[4] == "p.yaml:6:41: tags[0].range: range low 10 is above high 0; write [low, high]"
     assert len(got) == 5
+
+
+def test_write_timeout_default_and_bounds() -> None:
+    assert loads(BASE).write_timeout_ms == 500.0  # 10 ms task: 500 ms
+    slow = BASE.replace("    interval_ms: 10", "    interval_ms: 400")
+    assert loads(slow).write_timeout_ms == 1200.0  # 3 cycles of the fastest task
+    assert loads(BASE + "comm:\n  write_timeout_ms: 80\n").write_timeout_ms == 80.0
+    errs = errors_of(BASE + "comm:\n  write_timeout_ms: 5\n")
+    assert len(errs) == 1 and "shorter than one cycle of the fastest task (10 ms)" in errs[0][2]
+    errs = errors_of(BASE + "comm:\n  write_timeout_ms: 0\n")
+    assert len(errs) == 1 and "must be more than 0" in errs[0][2]

@@ -73,12 +73,13 @@ class RunningServer:
         self.comm = CommThread([self.server])
         self.lock = threading.Lock()  # one engine cycle at a time (test or latcher)
         self.latches = 0  # cycles the latcher ran for waiting client writes
+        self.latching = True  # False: waiting client writes stay waiting (a frozen engine)
         self._stop = threading.Event()
         self._latcher = threading.Thread(target=self._latch_waiting, daemon=True)
 
     def _latch_waiting(self) -> None:
         while not self._stop.wait(0.002):
-            if len(self.engine.writes):
+            if self.latching and len(self.engine.writes):
                 with self.lock:
                     self.engine.step()
                     self.latches += 1

@@ -8,6 +8,7 @@ server's own tables.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path
@@ -500,6 +501,33 @@ def test_plc_run_stop_reset(rs: RunningServer, client: ClientProcess) -> None:
     assert client.run("call", plc, f"{plc}/ResetFault", []) == ("Good", [])
     rs.step()
     assert rs.engine.snapshot()["plc.state"] == 1
+
+
+def test_a_write_the_engine_does_not_take_in_time_is_refused_and_never_applied(
+    rs: RunningServer, client: ClientProcess
+) -> None:
+    login(client, rs, "erik")
+    rs.step()
+    before = rs.engine.snapshot()
+    timeout_s = rs.cfg.write_timeout_ms / 1000
+    rs.latching = False  # the engine takes no writes: as frozen, for the server
+    try:
+        t0 = time.monotonic()
+        items = [("ns=2;s=t.real_rw", 7.5, "Float"), ("ns=2;s=t.int_rw", 9, "Int16")]
+        assert client.run("write", items) == ["BadTimeout", "BadTimeout"]
+        assert time.monotonic() - t0 >= timeout_s  # refused only once the bound passed
+        plc = "ns=2;s=/PLC"
+        assert client.run("call", plc, f"{plc}/Stop", []) == ("BadTimeout", [])
+        # reads go on from the last snapshot meanwhile
+        assert client.run("read", "ns=2;s=t.real_rw")[0] == before["t.real_rw"]
+    finally:
+        rs.latching = True
+    rs.step(3)  # the engine runs again: what was refused is never applied
+    after = rs.engine.snapshot()
+    for tag in ("t.real_rw", "t.int_rw", "plc.state"):
+        assert after[tag] == before[tag], tag
+    assert client.run("write", [("ns=2;s=t.real_rw", 7.5, "Float")]) == ["Good"]
+    assert rs.engine.snapshot()["t.real_rw"] == 7.5  # Good means the snapshot shows it
 
 
 # --- history ------------------------------------------------------------------------------

@@ -122,3 +122,16 @@ class BigLreals(Program):
     def scan(self, ctx: ScanContext) -> None:
         for out in self.outs:
             out.value = self.big.value
+
+
+class Stall(Program):
+    """Sleeps ``t.stall`` tenths of a second in the scan that sees it set, then clears it:
+    an engine thread that does not come back for a while (in-process runtime tests)."""
+
+    def setup(self, io: TagBinder) -> None:
+        self.stall = io.int("t.stall", write=True)
+
+    def scan(self, ctx: ScanContext) -> None:
+        if self.stall.value:
+            time.sleep(self.stall.value / 10)
+            self.stall.value = 0
