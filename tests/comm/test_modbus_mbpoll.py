@@ -109,10 +109,9 @@ async def test_mbpoll_writes_every_type(tmp_path: Path, order: str) -> None:
         p, wo = s.port, order_flags(order)
 
         async def write(name: str, expect: float, *args: str) -> None:
-            rc, out = await mbpoll(p, "-0", *args)
+            assert s.engine.snapshot()[name] in (0, False)
+            rc, out = await s.latched(mbpoll(p, "-0", *args))  # answered after the latch
             assert rc == 0 and "Written" in out, out
-            assert s.engine.snapshot()[name] == 0  # queued for the next latch
-            s.step()
             assert s.engine.snapshot()[name] == expect, name
 
         # 16-bit (FC6); mbpoll takes 16-bit values as unsigned
@@ -135,9 +134,8 @@ async def test_mbpoll_writes_every_type(tmp_path: Path, order: str) -> None:
         words = [str(w) for w in regs_of("d", t["LREAL"][3], order)]
         await write("rw.lreal", t["LREAL"][3], "-t", "4", "-r", "11", "127.0.0.1", *words)
         # coils: FC15 for several, FC5 for one
-        rc, out = await mbpoll(p, "-0", "-t", "0", "-r", "0", "127.0.0.1", "1", "0", "1")
+        rc, out = await s.latched(mbpoll(p, "-0", "-t", "0", "-r", "0", "127.0.0.1", "1", "0", "1"))
         assert rc == 0, out
-        s.step()
         snap = s.engine.snapshot()
         assert (snap["rw.flag0"], snap["rw.flag1"], snap["rw.flag2"]) == (True, False, True)
         await write("rw.flag1", True, "-t", "0", "-r", "1", "127.0.0.1", "1")

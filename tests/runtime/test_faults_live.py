@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.comm.modbus.tagclient import TagClient, TagClientError
 from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from plc_runtime.project.loader import load
 from plc_runtime.runner.split import HANG_MARGIN_S
@@ -78,7 +78,10 @@ def test_a_program_stuck_in_a_loop_is_killed_and_the_engine_restarts_in_stop(
         with TagClient(cfg, port=rt.port) as c:
             wait_for(lambda: c.read(["t.out"])["t.out"] == 42.0, 10, "the program running")
             t0 = time.monotonic()
-            c.write({"t.fail": 4})
+            # taken at a latch whose scan never ends, so never published: not acknowledged
+            # (04 once the supervisor killed the engine that held it, or no answer at all)
+            with pytest.raises(TagClientError, match="exception 04|no answer"):
+                c.write({"t.fail": 4})
             wait_for(lambda: c.read(["plc.state"])["plc.state"] == STATE_FAULT, 15, "FAULT")
             assert time.monotonic() - t0 >= limit - 0.1  # not before the limit
             assert c.read(["t.out", "t.lamp", "plc.fault"]) == {
