@@ -1,10 +1,16 @@
 """Protocol adapters. They touch the engine through a ``Gateway`` only.
 
-A gateway has three thread-safe doors: ``snapshot()`` (the last completed scan, immutable),
+A gateway has three doors: ``snapshot()`` (the last completed scan, immutable),
 ``submit(writes, source=...)`` (validated as a whole; raises ``WriteRejected`` or returns a
 queued ``WriteTicket`` that the engine applies at the next input latch) and ``command()``.
-In-process, the ``ScanEngine`` itself is the gateway; when the comm servers run in their own
-process, a shared-memory gateway with the same methods stands in for it.
+In-process, the ``ScanEngine`` itself is the gateway (thread-safe); when the comm servers run
+in their own process, a shared-memory gateway with the same methods stands in for it (called
+from the comm process's event loop).
+
+A protocol server never answers a client from ``submit`` alone: it writes through
+``ack.WriteDoor``, which waits (asynchronously) until the engine has latched the request and
+published the snapshot that shows it, and refuses it, cancelled for good, when that takes
+longer than ``comm.write_timeout_ms``. One door, one meaning of "acknowledged".
 
 A comm server is a class ``Server(config, gateway)`` with ``async start()`` (returns once it
 listens; raises on failure) and ``async stop()``, registered in ``SERVERS``.

@@ -80,7 +80,7 @@ def test_a_program_stuck_in_a_loop_is_killed_and_the_engine_restarts_in_stop(
             t0 = time.monotonic()
             # taken at a latch whose scan never ends, so never published: not acknowledged
             # (04 once the supervisor killed the engine that held it, or no answer at all)
-            with pytest.raises(TagClientError, match="exception 04|no answer"):
+            with pytest.raises(TagClientError, match=r"exception 04|no answer"):
                 c.write({"t.fail": 4})
             wait_for(lambda: c.read(["plc.state"])["plc.state"] == STATE_FAULT, 15, "FAULT")
             assert time.monotonic() - t0 >= limit - 0.1  # not before the limit
