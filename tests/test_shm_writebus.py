@@ -14,6 +14,9 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from plc_runtime.image.iectypes import IecType
 from plc_runtime.image.tags import (
     APPLIED,
@@ -25,7 +28,7 @@ from plc_runtime.image.tags import (
     validate_writes,
 )
 from plc_runtime.image.tagspec import TagSpec
-from plc_runtime.runner.shm import ShmSnapshots
+from plc_runtime.runner.shm import WRITER_GRACE_S, ShmSnapshots
 from plc_runtime.runner.writebus import AckBoard, RemoteTicket, WriteInbox, WriteOutbox
 from tests.split_writer_child import SPECS
 
@@ -79,6 +82,35 @@ def test_cached_while_unchanged() -> None:
         shm.publish(img.freeze(cycle=2))
         assert shm.latest()["x"] == 6
     finally:
+        shm.close()
+        shm.unlink()
+
+
+def test_a_writer_frozen_mid_publication_does_not_stall_readers() -> None:
+    layout = Layout(SPECS)
+    shm = ShmSnapshots(layout, ["main"], create=True)
+    reader = ShmSnapshots(layout, ["main"], name=shm.name)
+    fresh = ShmSnapshots(layout, ["main"], name=shm.name)
+    try:
+        img = ProcessImage(layout)
+        img.set("n", 7)
+        shm.publish(img.freeze(cycle=7))
+        assert reader.latest()["n"] == 7
+        shm._hdr_u64[0] += 1  # the writer stopped half-way through the next publication
+        img.set("n", 8)
+        shm._data[:] = np.frombuffer(img.freeze().data, dtype=np.uint8)  # half-written
+        t0 = time.monotonic()
+        snap = reader.latest(timeout_s=5.0)
+        assert time.monotonic() - t0 < 1.0  # after a short grace, not after the timeout
+        assert (snap["n"], snap.cycle) == (7, 7)  # the last whole snapshot
+        t0 = time.monotonic()
+        assert reader.latest(timeout_s=5.0).cycle == 7
+        assert time.monotonic() - t0 < WRITER_GRACE_S  # judged stuck: no new wait
+        with pytest.raises(TimeoutError):  # a reader that never had one waits, then says so
+            fresh.latest(timeout_s=0.1)
+    finally:
+        fresh.close()
+        reader.close()
         shm.close()
         shm.unlink()
 

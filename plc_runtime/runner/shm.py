@@ -24,6 +24,7 @@ import numpy as np
 from ..image.tags import Layout, Snapshot
 
 HEADER = 64
+WRITER_GRACE_S = 0.05  # a reader waits this long for a publication under way, at most
 
 
 def region_size(layout: Layout) -> int:
@@ -58,6 +59,7 @@ class ShmSnapshots:
         self._faults = np.ndarray((nb,), dtype=np.uint8, buffer=buf, offset=HEADER + self._n)
         self._cached: Snapshot | None = None
         self._cached_seq = -1
+        self._stuck_seq = -1  # a sequence number the writer was found stuck on
 
     @property
     def name(self) -> str:
@@ -87,8 +89,15 @@ class ShmSnapshots:
         self._hdr_u64[0] = seq + 2  # even: done
 
     def latest(self, timeout_s: float = 1.0) -> Snapshot:
-        """The newest complete snapshot (cached while the sequence number is unchanged)."""
-        deadline = time.monotonic() + timeout_s
+        """The newest complete snapshot (cached while the sequence number is unchanged).
+
+        While a publication is under way (odd sequence number), the reader tries again for
+        ``WRITER_GRACE_S`` (a publication takes microseconds), then returns the last complete
+        snapshot it took, and from then on at once while the sequence number stays there: a
+        writer frozen in the middle (SIGSTOP, a stalled host) must not stall the readers.
+        Only a reader that has none yet waits, up to ``timeout_s``."""
+        t0 = time.monotonic()
+        deadline, give_up_writer = t0 + timeout_s, t0 + WRITER_GRACE_S
         while True:
             s1 = int(self._hdr_u64[0])
             if s1 == self._cached_seq and self._cached is not None:
@@ -106,7 +115,11 @@ class ShmSnapshots:
                                     task=task, faults=faults)
                     self._cached, self._cached_seq = snap, s1
                     return snap
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if self._cached is not None and (now > give_up_writer or s1 == self._stuck_seq):
+                self._stuck_seq = s1  # judged stuck once; later calls do not wait again
+                return self._cached  # the last whole one; the one being written is not yet
+            if now > deadline:
                 raise TimeoutError("no complete snapshot in shared memory (writer stuck?)")
             time.sleep(0)  # let the writer finish
 
