@@ -22,6 +22,7 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "blocks": ([], []),
     "sim_speed": ([], []),
     "startup": ([], ["--runs", "2"]),
+    "write_ack": ([], ["--rounds", "2", "--writes", "100"]),
 }
 
 
