@@ -10,11 +10,11 @@ import threading
 
 import pytest
 
-from plc_runtime.clock import VirtualClock
 from plc_runtime.comm.ack import WriteDoor
-from plc_runtime.config import loads
-from plc_runtime.engine import ScanEngine
-from plc_runtime.tags import APPLIED, CANCELLED, LATCHED, PENDING, WriteRejected
+from plc_runtime.image.tags import APPLIED, CANCELLED, LATCHED, PENDING, WriteRejected
+from plc_runtime.project.loader import loads
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 PROJECT = """
 tasks:

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from pymodbus.client import AsyncModbusTcpClient
 
-from plc_runtime.config import loads, with_overrides
-from plc_runtime.runtime import Runtime
+from plc_runtime.project.loader import loads, with_overrides
+from plc_runtime.runner.runtime import Runtime
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(60)]
 
