@@ -24,7 +24,7 @@ import numpy as np
 from ..image.tags import Layout, Snapshot
 
 HEADER = 64
-WRITER_GRACE_S = 0.05  # a reader waits this long for a publication under way, at most
+WRITER_GRACE_S = 0.05  # a writer on the same odd sequence number this long is stuck
 
 
 def region_size(layout: Layout) -> int:
@@ -91,13 +91,16 @@ class ShmSnapshots:
     def latest(self, timeout_s: float = 1.0) -> Snapshot:
         """The newest complete snapshot (cached while the sequence number is unchanged).
 
-        While a publication is under way (odd sequence number), the reader tries again for
-        ``WRITER_GRACE_S`` (a publication takes microseconds), then returns the last complete
-        snapshot it took, and from then on at once while the sequence number stays there: a
-        writer frozen in the middle (SIGSTOP, a stalled host) must not stall the readers.
-        Only a reader that has none yet waits, up to ``timeout_s``."""
+        While a publication is under way (odd sequence number), the reader tries again. A
+        writer that stays on the same odd number for ``WRITER_GRACE_S`` (a publication takes
+        microseconds) is stuck, frozen in the middle (SIGSTOP, a stalled host): the reader
+        then returns the last complete snapshot it took, and from then on at once while the
+        number stays there, so a frozen writer never stalls the readers. A busy writer
+        (the number moving on) is waited for, up to ``timeout_s``, as is a reader's first
+        snapshot."""
         t0 = time.monotonic()
-        deadline, give_up_writer = t0 + timeout_s, t0 + WRITER_GRACE_S
+        deadline = t0 + timeout_s
+        odd_seq, odd_since = -1, t0
         while True:
             s1 = int(self._hdr_u64[0])
             if s1 == self._cached_seq and self._cached is not None:
@@ -116,7 +119,10 @@ class ShmSnapshots:
                     self._cached, self._cached_seq = snap, s1
                     return snap
             now = time.monotonic()
-            if self._cached is not None and (now > give_up_writer or s1 == self._stuck_seq):
+            if s1 & 1 and s1 != odd_seq:
+                odd_seq, odd_since = s1, now
+            stuck = s1 & 1 and (s1 == self._stuck_seq or now - odd_since > WRITER_GRACE_S)
+            if stuck and self._cached is not None:
                 self._stuck_seq = s1  # judged stuck once; later calls do not wait again
                 return self._cached  # the last whole one; the one being written is not yet
             if now > deadline:
