@@ -274,3 +274,16 @@ async def test_a_write_taken_by_an_engine_that_died_unpublished_is_refused(
         inbox.close()  # the engine goes, its connection with it, before it published
         assert await finished(t) == LOST
         await out.close()
+
+
+async def test_an_engine_that_stops_cleanly_acknowledges_what_it_published(
+    tmp_path: Path,
+) -> None:
+    with bus(tmp_path) as (inbox, out, _board):
+        t = send(out, "x", {"n": 3})
+        got = await drain(inbox, 1)
+        assert got[0].claim()
+        got[0].mark_applied(12)  # published by the last cycle, not yet marked on the board
+        inbox.close()  # the engine's clean stop
+        assert await finished(t) == APPLIED and t.applied_cycle == 12
+        await out.close()

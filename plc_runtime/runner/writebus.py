@@ -152,7 +152,7 @@ class WriteInbox:
         self._arrived = []
         return out
 
-    def acknowledge(self, _snap: Snapshot) -> None:
+    def acknowledge(self, _snap: Snapshot | None = None) -> None:
         """Publisher hook, after the shared-memory snapshot: mark what it shows as DONE."""
         if not self._taken:
             return
@@ -233,6 +233,7 @@ class WriteInbox:
         sock.close()
 
     def close(self) -> None:
+        self.acknowledge()  # what the last publication showed: its clients hear OK, not 04
         for sock in list(self._bufs):
             self._drop(sock)
         self._sel.close()
