@@ -1,7 +1,9 @@
-"""Child of the shared-memory test: publishes consistent snapshots as fast as it can."""
+"""Child of the shared-memory test: publishes consistent snapshots as fast as it can, for
+the seconds given or until SIGTERM, then prints how many it published."""
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -22,8 +24,10 @@ def main() -> None:
     shm = ShmSnapshots(layout, ["main"], name=sys.argv[1], foreign=True)
     img = ProcessImage(layout)
     end = time.monotonic() + float(sys.argv[2])
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     n = 0
-    while time.monotonic() < end:
+    while time.monotonic() < end and not stop:
         n += 1
         for i in range(64):
             img.set(f"r{i}", float(n % 1_000_000))

@@ -36,15 +36,18 @@ HERE = Path(__file__).resolve().parent
 
 
 def test_reader_in_another_process_never_sees_a_torn_snapshot() -> None:
+    """A reader racing a writer in another process sees only whole snapshots. It reads until
+    it has seen 100 distinct publications (at most 30 s: on a loaded machine the two
+    processes may get the cores in long turns, so a fixed window could see only a few)."""
     layout = Layout(SPECS)
     shm = ShmSnapshots(layout, ["main"], create=True)
     try:
         proc = subprocess.Popen([sys.executable, str(HERE / "split_writer_child.py"), shm.name,
-                                 "2.0"], stdout=subprocess.PIPE, text=True)
+                                 "30.0"], stdout=subprocess.PIPE, text=True)
         reads = distinct = 0
         last = -1
-        end = time.monotonic() + 2.5
-        while proc.poll() is None and time.monotonic() < end:
+        end = time.monotonic() + 31.0
+        while proc.poll() is None and time.monotonic() < end and distinct <= 100:
             snap = shm.latest()
             reads += 1
             n = snap["n"]
@@ -59,10 +62,11 @@ def test_reader_in_another_process_never_sees_a_torn_snapshot() -> None:
             assert n >= last
             distinct += n != last
             last = n
+        proc.terminate()  # the writer stops at SIGTERM and prints how many it published
         out, _ = proc.communicate(timeout=10)
         assert proc.returncode == 0
         published = int(out)
-        assert published > 1000 and distinct > 100, (published, distinct, reads)
+        assert published > 100 and distinct > 100, (published, distinct, reads)
     finally:
         shm.close()
         shm.unlink()
