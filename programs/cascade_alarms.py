@@ -1,4 +1,5 @@
-"""The spray cascade's alarms: BOOL tags ``alarm.*``, delays by TON.
+"""The spray cascade's alarms: BOOL tags ``alarm.*`` (the default names; ``CascadeTags``
+renames them), delays by TON.
 
 =====================  ===========================================================
 alarm.pressure_high    pressure above ``spray.pressure_high_limit`` for the delay
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 from plc_runtime.blocks.iec import TON
 from plc_runtime.program import TagBinder
+from programs.cascade_tags import CascadeTags
 
 __all__ = ["CascadeAlarms"]
 
@@ -34,18 +36,25 @@ def _delay(timer: TON, condition: bool, dt: float) -> bool:
 
 
 class CascadeAlarms:
+    """The alarm tags of ``tags`` (``CascadeTags``), with their delays in s."""
+
     def __init__(
-        self, io: TagBinder, high_delay_s: float, low_delay_s: float, deviation_delay_s: float
+        self,
+        io: TagBinder,
+        tags: CascadeTags,
+        high_delay_s: float,
+        low_delay_s: float,
+        deviation_delay_s: float,
     ) -> None:
-        self.active = io.bool("alarm.active", write=True)
-        self.high = io.bool("alarm.pressure_high", write=True)
-        self.low = io.bool("alarm.pressure_low", write=True)
-        self.deviation = io.bool("alarm.flow_deviation", write=True)
-        self.sensor = io.bool("alarm.sensor_fault", write=True)
-        self.p_sensor = io.bool("alarm.pressure_sensor", write=True)
-        self.q_sensor = io.bool("alarm.flow_sensor", write=True)
-        self.p_high_limit = io.real("spray.pressure_high_limit")
-        self.p_low_limit = io.real("spray.pressure_low_limit")
+        self.active = io.bool(tags.alarm_active, write=True)
+        self.high = io.bool(tags.alarm_pressure_high, write=True)
+        self.low = io.bool(tags.alarm_pressure_low, write=True)
+        self.deviation = io.bool(tags.alarm_flow_deviation, write=True)
+        self.sensor = io.bool(tags.alarm_sensor_fault, write=True)
+        self.p_sensor = io.bool(tags.alarm_pressure_sensor, write=True)
+        self.q_sensor = io.bool(tags.alarm_flow_sensor, write=True)
+        self.p_high_limit = io.real(tags.pressure_high_limit)
+        self.p_low_limit = io.real(tags.pressure_low_limit)
         self.t_high = TON(PT=high_delay_s)
         self.t_low = TON(PT=low_delay_s)
         self.t_dev = TON(PT=deviation_delay_s)

@@ -49,35 +49,31 @@ output 0); the program forces the pump off, closes the sections and sets
 (``spray.alarm_ack`` or the PID's ErrorAck) clears the error and activates the PID's Mode
 again (automatic). A flowmeter fault sets ``alarm.flow_sensor`` and freezes the flow
 loop; spraying goes on under pressure control (the feedforward) while it lasts.
-Alarms: ``programs.cascade_alarms``. Controller pins: ``programs.cascade_pins``.
+
+**Pieces.** This module holds the parameters and the cadence; the loops and the alarms are
+their own modules: ``cascade_flow`` (targets, sections, the flow loop and the nozzle law),
+``cascade_pressure`` (sensor trips and the pressure loop), ``cascade_alarms``,
+``cascade_pins`` (the controllers' pins as tags) and ``cascade_tags`` (every tag name, in
+``Params.tags``, with the default project's names as defaults).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
-from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDParams
+from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDParams
 from plc_runtime.blocks.fuzzy_vu import ContractionExpansion, VariableUniverse
-from plc_runtime.blocks.pid_compact import PIDCompact, PIDCompactParams, PIDInputs, PIDOutputs
-from plc_runtime.blocks.pid_params import (
-    AUTOMATIC,
-    FINE_TUNING,
-    INACTIVE,
-    MANUAL,
-    PRETUNING,
-    Scaling,
-)
+from plc_runtime.blocks.pid_compact import PIDCompact, PIDCompactParams
+from plc_runtime.blocks.pid_params import Scaling
 from plc_runtime.program import Program, ScanContext, TagBinder
 from programs.cascade_alarms import CascadeAlarms
+from programs.cascade_flow import FlowLoop
 from programs.cascade_pins import FuzzyPins, PIDCompactPins
+from programs.cascade_pressure import PressureLoop
+from programs.cascade_tags import CascadeTags
 
 __all__ = ["SprayCascade"]
-
-RAW_OVERFLOW, RAW_UNDERFLOW = 32767, -32768
-TUNING = (PRETUNING, FINE_TUNING)
-_new = tuple.__new__  # builds the PIDInputs NamedTuple without its Python-level __new__
 
 
 def _flow_pid() -> FuzzyPIDParams:
@@ -133,6 +129,8 @@ class SprayCascade(Program):
         section_hold_s : and this long after a section opened or closed.
         pressure_high_delay_s, pressure_low_delay_s, flow_deviation_delay_s : alarm delays.
         flow_deviation : the flow-deviation alarm's limit, a fraction of the target.
+        tags : the tag names it reads and writes (``CascadeTags``; defaults: the default
+            project's names).
         """
 
         flow_controller: Literal["fuzzy", "vufuzzy"] = "fuzzy"
@@ -159,6 +157,7 @@ class SprayCascade(Program):
         pressure_low_delay_s: float = 2.0
         flow_deviation_delay_s: float = 2.0
         flow_deviation: float = 0.10
+        tags: CascadeTags = field(default_factory=CascadeTags)
 
         def __post_init__(self) -> None:
             n = len(self.section_width_m)
@@ -187,74 +186,41 @@ class SprayCascade(Program):
 
     def setup(self, io: TagBinder) -> None:
         p = self.params
-        n = len(p.section_width_m)
-        self.width_m = p.section_width_m
-        self.boom_width_m = sum(p.section_width_m)
-        k_nozzle = p.nozzle_lpm_at_3bar / math.sqrt(3.0)
-        self.k_section = tuple(k_nozzle * c for c in p.nozzles_per_section)
-        self.n_sec = n
-        # operator inputs
-        self.enable = io.bool("spray.enable")
-        self.rate_mode = io.bool("spray.rate_mode")
-        self.flow_sp = io.real("spray.flow_sp")
-        self.rate_sp = io.real("spray.rate_sp")
-        self.min_speed = io.real("spray.min_speed")
-        self.alarm_ack = io.bool("spray.alarm_ack", write=True)
-        self.section_on = [io.bool(f"spray.section_{j + 1}_on") for j in range(n)]
-        # plant
-        self.speed = io.real("robot.speed")
-        self.flow_pv = io.real("spray.flow_pv")
-        self.pressure_pv = io.real("spray.pressure_pv")
-        self.raw_p = io.int("io.pressure_raw")
-        self.raw_q = io.int("io.flow_raw")
-        # outputs
-        self.pump = io.real("spray.pump_speed", write=True)
-        self.valves = [io.bool(f"spray.section_{j + 1}", write=True) for j in range(n)]
-        self.spraying_tag = io.bool("spray.spraying", write=True)
-        self.pressure_sp = io.real("spray.pressure_sp", write=True)
-        self.flow_target = io.real("spray.flow_target", write=True)
-        self.flow_ref = io.real("spray.flow_ref", write=True)
-        self.rate_pv = io.real("spray.rate_pv", write=True)
-        self.open_width = io.real("spray.open_width_m", write=True)
+        t = p.tags
+        self.flow_pv = io.real(t.flow_pv)
+        self.pressure_pv = io.real(t.pressure_pv)
+        self.speed = io.real(t.speed)
+        self.flow_ref = io.real(t.flow_ref, write=True)
+        self.rate_pv = io.real(t.rate_pv, write=True)
         self.alarms = CascadeAlarms(
-            io, p.pressure_high_delay_s, p.pressure_low_delay_s, p.flow_deviation_delay_s
+            io, t, p.pressure_high_delay_s, p.pressure_low_delay_s, p.flow_deviation_delay_s
         )
-        # controllers and their pins
-        flow_params = p.flow_pid
-        if p.flow_controller == "vufuzzy":
-            flow_params = replace(flow_params, universe=p.flow_universe)
-        self.flow_pins = FuzzyPins(io, "pid.flow", FuzzyPID(flow_params))
-        self.pid = PIDCompact(p.pressure_pid)
-        self.pid_pins = PIDCompactPins(io, "pid.pressure", self.pid)
-        self.pfuzzy = FuzzyPID(p.pressure_fuzzy) if p.pressure_controller == "fuzzy" else None
+        self.flow = FlowLoop(io, p)
+        pfuzzy = FuzzyPID(p.pressure_fuzzy) if p.pressure_controller == "fuzzy" else None
+        self.pressure = PressureLoop(io, t, p.pressure_pid, pfuzzy, self.alarms)
         self._fe, self._pe, self._se = p.flow_every, p.pressure_every, p.status_every
         self._pphase = 1 % p.pressure_every  # interleaved with the flow loop
-        self.trip_p = self.trip_q = self.restart_pid = self.held = False
-        self.pid_out: PIDOutputs | None = None
-        self.pid_per = p.pressure_pid.InputPerOn
-        self._read_pid_commands()
         self._reset_state()
+
+    # the blocks, for tests and tools
+    @property
+    def pid(self) -> PIDCompact:
+        return self.pressure.pid
+
+    @property
+    def flow_pins(self) -> FuzzyPins:
+        return self.flow.pins
+
+    @property
+    def pid_pins(self) -> PIDCompactPins:
+        return self.pressure.pins
 
     def _reset_state(self) -> None:
         """At start and at a return to RUN: fresh loops (the sensor trips stay latched)."""
         self.n_scan = 0
         self.flow_dt = self.press_dt = self.status_dt = 0.0
-        self.q_pv = 0.0
-        self.enabled = False
-        self.spraying_ok = False
-        self.q_bad = False
-        self.p_sp = 0.0
-        self.q_target = 0.0
-        self.w_open = self.k_open = 0.0
-        self.q_ref1 = self.q_ref = 0.0
-        self._ref_dt = -1.0
-        self._ref_a = (0.0, 0.0)
-        self.v_prev = math.nan
-        self.spraying = False
-        self.valve_cmd: tuple[bool, ...] = (False,) * self.n_sec
-        self.hold_reset = False
-        self.flow_held = True
-        self.hold_left = 0.0
+        self.pressure.reset()
+        self.flow.reset()
 
     # ------------------------------------------------------------------ scan
 
@@ -262,8 +228,8 @@ class SprayCascade(Program):
         dt = ctx.dt_s
         if ctx.first_scan and ctx.cycle > 1:  # back in RUN after STOP or FAULT
             self._reset_state()
-            self.flow_pins.block.reset()
-            self.hold_reset = True  # one call with Reset: the PID restarts from inactive
+            self.flow.pins.block.reset()
+            self.pressure.hold_reset = True  # one call with Reset: the PID restarts inactive
             dt = min(dt, 0.1)
         n = self.n_scan = self.n_scan + 1
         self.flow_dt += dt
@@ -276,240 +242,30 @@ class SprayCascade(Program):
         if n % self._se == 0:
             self._status_step()
 
-    def _status_step(self) -> None:
-        """Alarms, status pins, gain tags a client wrote, display values."""
-        dt, self.status_dt = self.status_dt, 0.0
-        q_pv = self.q_pv
-        self.alarms.step(dt, self.pressure_pv.value, q_pv, self.q_target, self.spraying,
-                         self.params.flow_deviation)
-        fp = self.flow_pins
-        fp.apply_gain_writes()
-        if self.spraying:
-            fp.publish_status()
-        pp = self.pid_pins
-        self._read_pid_commands()
-        pp.apply_gain_writes()
-        if self.pid_out is not None:
-            pp.publish(self.pid_out)
-        self.flow_ref.value = self.q_ref
-        v = self.speed.value
-        w = self.w_open
-        self.rate_pv.value = 600.0 * q_pv / (v * w) if self.spraying and v > 0.0 else 0.0
-
-    # ------------------------------------------------------------------ commands, trips
-
-    def _read_pid_commands(self) -> None:
-        """The PID's manual pins and Mode (read at the status cadence and with ModeActivate:
-        a client's manual value needs no 10 ms answer, a mode switch takes the Mode)."""
-        pins = self.pid_pins
-        self.pid_manual = pins.manual.value
-        self.pid_manual_value = pins.manual_value.value
-        self.pid_mode = pins.mode.value
-
-    def _commands(self, p_bad: bool, q_bad: bool) -> None:
-        """Trips and acknowledgment."""
-        pins = self.pid_pins
-        pid_ack = pins.ack.value
-        op_ack = self.alarm_ack.value
-        ack = pid_ack or op_ack
-        trip_p = self.trip_p or p_bad
-        trip_q = self.trip_q or q_bad
-        if ack:
-            if op_ack:
-                self.alarm_ack.value = False
-            if trip_p and not p_bad:
-                trip_p = False
-                # the error reaction left the PID inactive: activate its Mode again
-                self.restart_pid = True
-            if trip_q and not q_bad:
-                trip_q = False
-        if trip_p != self.trip_p or trip_q != self.trip_q:
-            self.trip_p, self.trip_q = trip_p, trip_q
-            self.alarms.set_trips(trip_p, trip_q)
-
-    # ------------------------------------------------------------------ pressure loop
-
     def _pressure_step(self) -> None:
         dt, self.press_dt = self.press_dt, 0.0
-        enable = self.enabled = self.enable.value
-        raw_p = self.raw_p.value
-        raw_q = self.raw_q.value
-        p_bad = raw_p >= RAW_OVERFLOW or raw_p <= RAW_UNDERFLOW
-        self.q_bad = q_bad = raw_q >= RAW_OVERFLOW or raw_q <= RAW_UNDERFLOW
-        pins = self.pid_pins
-        activate = pins.activate.value
-        pid_ack = pins.ack.value
-        ack = pid_ack or self.alarm_ack.value
-        if ack or p_bad or q_bad or self.trip_p or self.trip_q:
-            self._commands(p_bad, q_bad)
-        run = enable and not self.trip_p
-        self.spraying_ok = run
-        if self.spraying and not run:
+        loop = self.pressure
+        run = loop.supervise()
+        if self.flow.spraying and not run:
             self._flow_step()  # close the sections now, not at the flow loop's next turn
-        if self.pfuzzy is not None:
-            self._pressure_fuzzy_step(dt, run)
-        else:
-            pid = self.pid
-            if activate:
-                self._read_pid_commands()
-            manual, man_value, mode = self.pid_manual, self.pid_manual_value, self.pid_mode
-            if self.trip_p and enable and (
-                self.held or (not p_bad and pid.state.State == AUTOMATIC)
-            ):
-                # a reaction that returns to automatic by itself (recover mode): hold it in
-                # manual at 0 until the acknowledgment, then back to its Mode, bumpless
-                self.held = True
-                manual, man_value = True, 0.0
-            elif self.held:
-                self.held = False
-            if self.restart_pid:
-                self.restart_pid = False
-                activate = True
-            reset = not enable or self.hold_reset
-            self.hold_reset = False
-            # Input is read only without Input_PER (the default project scales the raw word)
-            pv = self.pressure_pv.value if not self.pid_per else 0.0
-            out = pid.step(
-                _new(PIDInputs, (self.p_sp, pv, raw_p, 0.0, manual, man_value, ack, reset,
-                                 activate, mode)),
-                dt,
-            )
-            self.pump.value = out.Output if run else 0.0
-            self.pid_out = out
-        if activate and pins.activate.value:
-            pins.activate.value = False
-        if pid_ack:
-            pins.ack.value = False
-
-    def _pressure_fuzzy_step(self, dt: float, run: bool) -> None:
-        """The pressure loop on a FuzzyPID; the PID's State pin shows 0, 3 or 4."""
-        block = self.pfuzzy
-        assert block is not None
-        pins = self.pid_pins
-        if not run:
-            block.reset()
-            self.pump.value = 0.0
-            state = INACTIVE
-        else:
-            manual = pins.manual.value
-            out = block.step(
-                FuzzyPIDInputs(self.p_sp, self.pressure_pv.value, manual,
-                               pins.manual_value.value),
-                dt,
-            )
-            self.pump.value = out.output
-            state = MANUAL if manual else AUTOMATIC
-        if pins.state.value != state:
-            pins.state.value = state
-
-    # ------------------------------------------------------------------ flow loop
-
-    def _flow_target(self, dt: float, w_open: float) -> float:
-        p = self.params
-        if self.rate_mode.value:
-            v = self.speed.value
-            v_ff = v
-            if p.speed_lead_s > 0.0 and dt > 0.0 and self.v_prev == self.v_prev:
-                v_ff = max(0.0, v + p.speed_lead_s * (v - self.v_prev) / dt)
-            self.v_prev = v
-            if v < self.min_speed.value or v <= 0.0:
-                return 0.0
-            return self.rate_sp.value * v_ff * w_open / 600.0
-        self.v_prev = math.nan
-        if p.section_compensation:
-            return self.flow_sp.value * w_open / self.boom_width_m
-        return self.flow_sp.value if w_open > 0.0 else 0.0
+        loop.control(dt, self.flow.p_sp, run)
 
     def _flow_step(self) -> None:
         dt, self.flow_dt = self.flow_dt, 0.0
-        on = [h.value for h in self.section_on]
-        w_open = k_open = 0.0
-        for j in range(self.n_sec):
-            if on[j]:
-                w_open += self.width_m[j]
-                k_open += self.k_section[j]
-        q_target = self._flow_target(dt, w_open)
-        spraying = self.spraying_ok and q_target > 0.0 and k_open > 0.0
-        if spraying and dt > 0.0:
-            self._flow_loop(dt, q_target, k_open)
-        elif not spraying:
-            self.flow_held = True
-            self.q_ref1 = self.q_ref = self.k_open = 0.0
-        self.spraying = spraying
-        self.w_open = w_open
-        if q_target != self.q_target:
-            self.q_target = q_target
-            self.flow_target.value = q_target
-        cmd = tuple([spraying and o for o in on])
-        if cmd != self.valve_cmd:
-            self.valve_cmd = cmd
-            for h, c in zip(self.valves, cmd, strict=True):
-                h.value = c
-            self.spraying_tag.value = spraying
-            self.open_width.value = w_open if spraying else 0.0
+        loop = self.pressure
+        self.flow.step(dt, loop.run, loop.q_bad, loop.tuning)
 
-    def _flow_loop(self, dt: float, q_target: float, k_open: float) -> None:
-        p = self.params
-        pins = self.flow_pins
-        block = pins.block
-        if self.pfuzzy is None and self.pid.state.State in TUNING:
-            # the pressure loop is being tuned: its setpoint must stay put
-            self.flow_held = True
-            return
-        if self.flow_held:  # resuming: no derivative from a stale sample
-            block.state = replace(block.state, primed=False)
-            self.flow_held = False
-            self.hold_left = p.startup_hold_s
-        ff = p.feedforward
-        ref = q_target
-        if ff:
-            if k_open != self.k_open and self.k_open > 0.0:
-                # a section opened or closed: at the same pressure the true flow follows
-                # within the valve's 50 ms, the reading with the flowmeter's lag; the
-                # correction holds while the line's pressure transient passes
-                self.q_ref1 *= k_open / self.k_open
-                self.hold_left = max(self.hold_left, p.section_hold_s)
-            self.k_open = k_open
-            if dt != self._ref_dt:
-                self._ref_dt = dt
-                a = [1.0 - math.exp(-dt / t) if t > 0.0 else 1.0 for t in p.reference_lags_s]
-                self._ref_a = (a[0], a[1])
-            a1, a2 = self._ref_a
-            self.q_ref1 += a1 * (q_target - self.q_ref1)
-            ref = self.q_ref = self.q_ref + a2 * (self.q_ref1 - self.q_ref)
-        q_pv = self.q_pv = self.flow_pv.value
-        manual = pins.manual.value
-        man_value = 0.0
-        if manual:
-            p_man = min(max(pins.manual_value.value, p.pressure_min_bar), p.pressure_max_bar)
-            man_value = k_open * math.sqrt(p_man) - q_target if ff else p_man
-        elif self.hold_left > 0.0:  # the pump is still coming up: hold the correction
-            self.hold_left -= dt
-            manual, man_value = True, block.state.output
-        if self.q_bad:  # no flow reading: hold the correction, pressure control goes on
-            u = block.state.output
-        else:
-            fuzzy = pins.fuzzy_enable.value
-            before = block.state
-            out = block.step(FuzzyPIDInputs(ref, q_pv, manual, man_value, fuzzy), dt)
-            u = out.output
-            p_sp = self._pressure_for(u, q_target, k_open)
-            p_lim = min(max(p_sp, p.pressure_min_bar), p.pressure_max_bar)
-            if p_lim != p_sp and not manual:
-                # anti-windup across the nozzle law: the pressure setpoint is at a limit,
-                # so the loop's output tracks the value that gives it (bumpless)
-                u = k_open * math.sqrt(p_lim) - q_target if ff else p_lim
-                block.state, out = block.advance(
-                    before, FuzzyPIDInputs(ref, q_pv, True, u, fuzzy), dt
-                )
-            pins.last = out
-        p_sp = self._pressure_for(u, q_target, k_open)
-        self.p_sp = p_sp = min(max(p_sp, p.pressure_min_bar), p.pressure_max_bar)
-        self.pressure_sp.value = p_sp
-
-    def _pressure_for(self, u: float, q_target: float, k_open: float) -> float:
-        """The pressure setpoint (bar) of a flow-loop output, before its limits."""
-        if not self.params.feedforward:
-            return u
-        q_dem = q_target + u
-        return (q_dem / k_open) ** 2 if q_dem > 0.0 else 0.0
+    def _status_step(self) -> None:
+        """Alarms, status pins, gain tags a client wrote, display values."""
+        dt, self.status_dt = self.status_dt, 0.0
+        flow = self.flow
+        q_pv = flow.q_pv
+        spraying = flow.spraying
+        self.alarms.step(dt, self.pressure_pv.value, q_pv, flow.q_target, spraying,
+                         self.params.flow_deviation)
+        flow.publish(spraying)
+        self.pressure.publish()
+        self.flow_ref.value = flow.q_ref
+        v = self.speed.value
+        w = flow.w_open
+        self.rate_pv.value = 600.0 * q_pv / (v * w) if spraying and v > 0.0 else 0.0
