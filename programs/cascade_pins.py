@@ -7,6 +7,13 @@ Mode 2 + ModeActivate; AcknowledgeError -> ErrorAck). So the program reads the c
 pins every scan, hands them to the block, and writes the command bits back to FALSE once
 it acted on them (self-resetting, as the S7 HMI faceplate expects).
 
+Mode is an in/out pin: the program writes the block's Mode back to it (a tuning's start
+and end change it), but only over a value the block has already seen. A client's Mode
+written between two calls of the block stays until the block has taken it, whatever the
+cadences of the status publish and of the loop (issue 19: a write-back at the status
+cadence used to put the old Mode back before the loop's next call, and the command was
+lost). Two mode commands written before the block's next call are one command, the last.
+
 Values are written only when they change (a comparison costs less than a numpy store), and
 a gain tag a client wrote is told apart from one the block wrote by the float32 value the
 program last stored there (REAL tags round to float32).
@@ -102,7 +109,11 @@ class PIDCompactPins:
             self.progress.value = out.ProgressStatus
             if self.pid.gains != self._synced:  # a tuning changed them
                 self._sync()
-        if out.Mode != self.mode.value:
+        pin = self.mode.value
+        if out.Mode != pin and pin == self.pid.state.mode_pin:
+            # the block's Mode goes back to the in/out pin only over a value the block has
+            # seen: a client's Mode that is still on its way to the block (written between
+            # two calls of it) is never overwritten, so a mode command is never lost
             self.mode.value = out.Mode
 
 

@@ -59,6 +59,7 @@ class PressureLoop:
         self.pins = PIDCompactPins(io, tags.pressure_pid, self.pid)
         self.pfuzzy = pfuzzy
         self.trip_p = self.trip_q = self.restart_pid = self.held = False
+        self._act_given = False  # ModeActivate as given to the block at its last call
         self.pid_out: PIDOutputs | None = None
         self.pid_per = pid_params.InputPerOn
         self.read_commands()
@@ -137,8 +138,10 @@ class PressureLoop:
             self._fuzzy_step(dt, p_sp, run)
         else:
             activate = self._pid_step(dt, p_sp, run, activate)
-        if activate and pins.activate.value:
+        if activate and pins.activate.value:  # taken: the command bit resets itself
             pins.activate.value = False
+            if self.pid_out is not None and self.pfuzzy is None:
+                pins.publish(self.pid_out)  # a client waits to see the mode it commanded
         if self._pid_ack:
             pins.ack.value = False
 
@@ -160,6 +163,12 @@ class PressureLoop:
         if self.restart_pid:
             self.restart_pid = False
             activate = True
+        if activate and self._act_given:
+            # the block acts on ModeActivate's rising edge: a command right after one it
+            # took at its last call waits for the next call (ModeActivate stays TRUE)
+            activate = False
+            self.restart_pid = self.restart_pid or not self._activate
+        self._act_given = activate
         reset = not enable or self.hold_reset
         self.hold_reset = False
         # Input is read only without Input_PER (the default project scales the raw word)

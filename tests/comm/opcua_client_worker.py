@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import multiprocessing as mp
+import random
 import sys
 import traceback
 from datetime import datetime
@@ -244,6 +245,24 @@ async def call(
     return res.StatusCode.name, [s.name for s in res.InputArgumentResults]
 
 
+async def mode_calls(
+    st: _State, obj: str, method: str, modes: list[int], max_delay_s: float, seed: int
+) -> list[str]:
+    """SetMode(m) for each of ``modes``, one after the other, each after a random pause of
+    up to ``max_delay_s``; the status names, in order."""
+    rng = random.Random(seed)
+    obj_id, method_id = _node(st, obj).nodeid, _node(st, method).nodeid
+    out = []
+    for m in modes:
+        await asyncio.sleep(rng.uniform(0.0, max_delay_s))
+        req = ua.CallMethodRequest(
+            ObjectId=obj_id, MethodId=method_id,
+            InputArguments=[ua.Variant(m, ua.VariantType.Int32)],
+        )
+        out.append((await st.c.uaclient.call([req]))[0].StatusCode.name)
+    return out
+
+
 async def input_arguments(st: _State, method: str) -> list[tuple[str, int, int]]:
     for ch in await _node(st, method).get_properties():
         if (await ch.read_browse_name()).Name == "InputArguments":
@@ -309,6 +328,7 @@ COMMANDS = {
         write,
         write_attribute,
         call,
+        mode_calls,
         input_arguments,
         subscribe,
         changes,

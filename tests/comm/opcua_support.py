@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -59,11 +61,14 @@ class Plant(IODriver):
 
 
 class RunningServer:
-    def __init__(self, cfg: PlcConfig) -> None:
+    """``native_io``: the project's own I/O driver (e.g. the sim plant) instead of ``Plant``."""
+
+    def __init__(self, cfg: PlcConfig, native_io: bool = False) -> None:
         self.cfg = cfg
         self.clock = VirtualClock()
         self.plant = Plant()
-        self.engine = ScanEngine(cfg, self.clock, self.plant, retain=False)
+        driver = None if native_io else self.plant
+        self.engine = ScanEngine(cfg, self.clock, driver, retain=False)
         self.engine.start()
         self.server = OpcuaServer(cfg, self.engine)
         self.comm = CommThread([self.server])
@@ -85,13 +90,38 @@ class RunningServer:
         fut = asyncio.run_coroutine_threadsafe(self.server.publish_now(), self.comm.loop)
         return fut.result(10)
 
+    @contextmanager
+    def stepping(
+        self, period_s: float = 0.001, on_step: Callable[[ScanEngine], None] | None = None
+    ) -> Iterator[None]:
+        """The engine steps by itself (one cycle each ``period_s`` of wall time) inside the
+        block: for calls that answer only once the program acted on them. ``on_step`` is
+        called after each cycle, in the stepping thread."""
+        done = threading.Event()
+
+        def loop() -> None:
+            while not done.is_set():
+                self.engine.step()
+                if on_step is not None:
+                    on_step(self.engine)
+                time.sleep(period_s)
+
+        t = threading.Thread(target=loop, name="engine-steps", daemon=True)
+        t.start()
+        try:
+            yield
+        finally:
+            done.set()
+            t.join(10)
+        self.publish()
+
     def on_loop(self, coro: Any) -> Any:
         return asyncio.run_coroutine_threadsafe(coro, self.comm.loop).result(10)
 
 
 @contextmanager
-def running(cfg: PlcConfig) -> Iterator[RunningServer]:
-    rs = RunningServer(cfg)
+def running(cfg: PlcConfig, native_io: bool = False) -> Iterator[RunningServer]:
+    rs = RunningServer(cfg, native_io)
     rs.comm.start()
     try:
         yield rs

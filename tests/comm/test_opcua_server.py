@@ -421,8 +421,9 @@ def test_pid_mode_methods(
     rs: RunningServer, client: ClientProcess, method: str, args: list[tuple[int, str]], state: int
 ) -> None:
     login(client, rs, "otto")
-    assert client.run("call", PID1, f"{PID1}/{method}", args) == ("Good", ["Good"] * len(args))
-    rs.step()  # the program sees Mode + ModeActivate, switches State and resets ModeActivate
+    with rs.stepping():  # the call answers once the program switched State
+        result = client.run("call", PID1, f"{PID1}/{method}", args)
+    assert result == ("Good", ["Good"] * len(args))
     snap = rs.engine.snapshot()
     assert (snap["pid1.mode"], snap["pid1.state"], snap["pid1.mode_activate"]) == (
         state,

@@ -13,6 +13,13 @@ Method calls on function-block instances become writes of the instance's pin tag
 the same door (e.g. SetMode(3) -> {Mode: 3, ModeActivate: TRUE}); the owning program passes
 them to the block and resets ModeActivate / ErrorAck. A method whose pin is not wired answers
 ``BadNotSupported``. The PLC object's Run / Stop / ResetFault go to ``gateway.command``.
+
+The mode methods (SetMode, StartPretuning, StartFineTuning) answer once the block took the
+command (``mode_command``): Good when its State shows the mode; ``BadInvalidState`` when it
+cannot take it (the program's task not in RUN, ManualEnable or Reset holding the block, an
+error the block answered with); ``BadTimeout`` when it did not take it within 0.5 s (the
+command is then withdrawn, so it never acts later). Never Good for a command the block did
+not take.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from asyncua import ua
 from ...image.tags import WriteRejected
 from ...image.tagspec import TagSpec
 from .. import Gateway
+from ..mode_command import ModeCommander, ModeResult
 from .access import CALL, CALL_PLC, WRITE, WRITE_SYSTEM
 from .model import IEC_VARIANT, MethodBinding
 
@@ -41,6 +49,14 @@ _REASON_STATUS = {
     "nan": _S.BadOutOfRange,
     "busy": _S.BadResourceUnavailable,
 }
+_MODE_STATUS = {
+    "taken": _S.Good,
+    "not_running": _S.BadInvalidState,
+    "locked": _S.BadInvalidState,
+    "refused": _S.BadInvalidState,
+    "timeout": _S.BadTimeout,
+}
+_MODE_METHODS = {"SetMode": None, "StartPretuning": 1, "StartFineTuning": 2}
 
 
 def status_for(reason: str) -> int:
@@ -138,9 +154,15 @@ class WriteGate:
 class MethodGate:
     """Runs the PLC's and the function blocks' methods for a user with some rights."""
 
-    def __init__(self, gateway: Gateway, methods: Mapping[ua.NodeId, MethodBinding]) -> None:
+    def __init__(
+        self,
+        gateway: Gateway,
+        methods: Mapping[ua.NodeId, MethodBinding],
+        program_tasks: Mapping[str, str] | None = None,
+    ) -> None:
         self.gateway = gateway
         self.methods = methods
+        self.modes = ModeCommander(gateway, program_tasks or {})
 
     def handles(self, method_id: ua.NodeId) -> bool:
         return method_id in self.methods
@@ -149,7 +171,7 @@ class MethodGate:
         binding = self.methods[method_id]
         return (CALL_PLC if binding.instance is None else CALL) in rights
 
-    def call(
+    async def call(
         self, rights: frozenset[str], req: ua.CallMethodRequest, who: str = ""
     ) -> ua.CallMethodResult:
         res = ua.CallMethodResult()
@@ -180,12 +202,14 @@ class MethodGate:
         if writes is None:
             res.StatusCode = ua.StatusCode(_S.BadNotSupported)
             return res
-        return self._submit(
+        if binding.name in _MODE_METHODS:
+            mode = _MODE_METHODS[binding.name]
+            return await self._mode(res, binding, args[0].Value if mode is None else mode, who)
+        return self._submit(  # AcknowledgeError: taken as queued
             res,
             lambda: self.gateway.submit(writes, source="opcua", allow_read_only=True),
             binding,
             who,
-            arg_pin=binding.instance.pin("Mode") if want else None,
         )
 
     @staticmethod
@@ -201,23 +225,42 @@ class MethodGate:
         value = {"StartPretuning": 1, "StartFineTuning": 2}.get(binding.name, mode)
         return {mode_tag: value, activate: True}
 
+    async def _mode(
+        self, res: ua.CallMethodResult, binding: MethodBinding, mode: int, who: str
+    ) -> ua.CallMethodResult:
+        inst = binding.instance
+        assert inst is not None
+        name = binding.nodeid.to_string()
+        try:
+            result: ModeResult = await self.modes.run(inst, mode, source="opcua")
+        except WriteRejected as exc:
+            mode_pin = inst.pin("Mode")
+            if mode_pin in exc.errors:  # the Mode argument was bad
+                res.StatusCode = ua.StatusCode(_S.BadInvalidArgument)
+                res.InputArgumentResults = [ua.StatusCode(status_for(exc.errors[mode_pin][0]))]
+            else:
+                res.StatusCode = ua.StatusCode(status_for(next(iter(exc.errors.values()))[0]))
+            log.info("OPC UA call %s by %s refused: %s", name, who, exc)
+            return res
+        res.StatusCode = ua.StatusCode(_MODE_STATUS[result.outcome])
+        if result.taken:
+            log.info("OPC UA call %s(%d) by %s: taken", name, mode, who or "?")
+        else:
+            log.info("OPC UA call %s(%d) by %s refused (%s): %s", name, mode, who or "?",
+                     res.StatusCode.name, result.reason)
+        return res
+
     def _submit(
         self,
         res: ua.CallMethodResult,
         action: Callable[[], object],
         binding: MethodBinding,
         who: str,
-        arg_pin: str | None = None,
     ) -> ua.CallMethodResult:
         try:
             action()
         except WriteRejected as exc:
-            reason = next(iter(exc.errors.values()))[0]
-            if arg_pin is not None and arg_pin in exc.errors:  # the Mode argument was bad
-                res.StatusCode = ua.StatusCode(_S.BadInvalidArgument)
-                res.InputArgumentResults = [ua.StatusCode(status_for(exc.errors[arg_pin][0]))]
-            else:
-                res.StatusCode = ua.StatusCode(status_for(reason))
+            res.StatusCode = ua.StatusCode(status_for(next(iter(exc.errors.values()))[0]))
             log.info("OPC UA call %s by %s refused: %s", binding.nodeid.to_string(), who, exc)
             return res
         log.info("OPC UA call %s by %s", binding.nodeid.to_string(), who or "?")

@@ -211,7 +211,8 @@ class OpcuaServer:
         await add_model(server.iserver.isession, plan)
         aspace = server.iserver.aspace
         write_gate = WriteGate(self.gateway, plan.node_tags, lambda nodeid: nodeid in aspace)
-        method_gate = MethodGate(self.gateway, plan.methods)
+        program_tasks = {p: t.name for t in self.config.tasks for p in t.programs}
+        method_gate = MethodGate(self.gateway, plan.methods, program_tasks)
         for nodeid, binding in plan.methods.items():
             server.link_method(server.get_node(nodeid), self._internal_method(method_gate, binding))
         if self.history is not None:
@@ -234,7 +235,7 @@ class OpcuaServer:
             req = ua.CallMethodRequest(
                 ObjectId=parent, MethodId=binding.nodeid, InputArguments=list(args)
             )
-            return gate.call(rights_of(_INTERNAL_USER), req, "server")
+            return await gate.call(rights_of(_INTERNAL_USER), req, "server")
 
         return call
 

@@ -79,7 +79,7 @@ class PlcSession(InternalSession):
         results: list[ua.CallMethodResult] = []
         for req in params:
             if gate.handles(req.MethodId):
-                results.append(gate.call(rights, req, self._who()))
+                results.append(await gate.call(rights, req, self._who()))
             else:  # the server's standard methods (GetMonitoredItems, ...)
                 results.extend(await super().call([req]))
         return results
