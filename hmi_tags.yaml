@@ -358,6 +358,10 @@ tags:
     type: BOOL
     description: Flowmeter fault - pressure control only; latched until acknowledged
     modbus: {table: discrete_input, address: 16}
+  - name: alarm.pressure_loop
+    type: BOOL
+    description: Pressure PID inactive (a failed tuning, an error reaction or Mode 0) - spraying stopped until it runs again
+    modbus: {table: discrete_input, address: 17}
 
   # --- pid.pressure: the PIDCompact of the pressure loop
   - name: pid.pressure.ModeActivate

@@ -9,6 +9,10 @@ alarm.flow_deviation   flow off its target by more than a fraction (10 %) for 2 
 alarm.pressure_sensor  transducer overflow/underflow (wire break); latched by the program
 alarm.flow_sensor      flowmeter overflow/underflow; latched by the program
 alarm.sensor_fault     either sensor alarm
+alarm.pressure_loop    the pressure PID is inactive while spraying is enabled (a failed
+                       tuning or another error reaction, or Mode 0): spraying stopped
+                       until it runs again (not during a pressure-sensor trip, which
+                       says why)
 alarm.active           any of the above
 =====================  ===========================================================
 
@@ -53,6 +57,7 @@ class CascadeAlarms:
         self.sensor = io.bool(tags.alarm_sensor_fault, write=True)
         self.p_sensor = io.bool(tags.alarm_pressure_sensor, write=True)
         self.q_sensor = io.bool(tags.alarm_flow_sensor, write=True)
+        self.loop = io.bool(tags.alarm_pressure_loop, write=True)
         self.p_high_limit = io.real(tags.pressure_high_limit)
         self.p_low_limit = io.real(tags.pressure_low_limit)
         self.t_high = TON(PT=high_delay_s)
@@ -60,6 +65,7 @@ class CascadeAlarms:
         self.t_dev = TON(PT=deviation_delay_s)
         self.state = (False, False, False)
         self.trips = (False, False)
+        self.loop_off = False
 
     def set_trips(self, pressure: bool, flow: bool) -> None:
         """The latched sensor trips of the program (written when they change)."""
@@ -68,6 +74,13 @@ class CascadeAlarms:
             self.p_sensor.value = pressure
             self.q_sensor.value = flow
             self.sensor.value = pressure or flow
+            self._active()
+
+    def set_loop_inactive(self, inactive: bool) -> None:
+        """The pressure PID is inactive while spraying is enabled (written on changes)."""
+        if inactive != self.loop_off:
+            self.loop_off = inactive
+            self.loop.value = inactive
             self._active()
 
     def step(
@@ -97,4 +110,4 @@ class CascadeAlarms:
             self._active()
 
     def _active(self) -> None:
-        self.active.value = any(self.state) or any(self.trips)
+        self.active.value = any(self.state) or any(self.trips) or self.loop_off

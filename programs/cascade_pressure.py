@@ -12,6 +12,13 @@ the sections between them when spraying must stop:
 A trip latches until acknowledged (``spray.alarm_ack`` or the PID's ErrorAck) once the
 fault is gone; the acknowledgment activates the PID's Mode again. A reaction that returns
 to automatic by itself (ActivateRecoverMode) is held in manual at 0 until then.
+
+The PIDCompact inactive while spraying is enabled (a failed tuning: with
+ActivateRecoverMode FALSE, the project's choice, it goes inactive with output 0; any
+other error reaction; Mode 0) is treated as a trip: ``stopped`` makes the program close
+the sections, and ``alarm.pressure_loop`` is set until the PID runs again (SetMode(3),
+bumpless from the pump at 0). Spraying with the pump off would put an unmetered dribble
+on the crop and raise the pressure-low and flow alarms two seconds later.
 """
 
 from __future__ import annotations
@@ -79,6 +86,11 @@ class PressureLoop:
     def tuning(self) -> bool:
         """Whether the PIDCompact is tuning itself (the flow loop must hold its setpoint)."""
         return self.pfuzzy is None and self.pid.state.State in TUNING
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the PIDCompact is inactive (pump off): nothing may spray."""
+        return self.pfuzzy is None and self.pid.state.State == INACTIVE
 
     # ------------------------------------------------------------------ commands, trips
 
@@ -180,6 +192,9 @@ class PressureLoop:
         )
         self.pump.value = out.Output if run else 0.0
         self.pid_out = out
+        # a failed tuning or another error reaction (or Mode 0) left the pump off while
+        # spraying is enabled: an alarm, and the program closes the sections
+        self.alarms.set_loop_inactive(enable and out.State == INACTIVE and not self.trip_p)
         return activate
 
     def _fuzzy_step(self, dt: float, p_sp: float, run: bool) -> None:

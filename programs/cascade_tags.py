@@ -60,6 +60,7 @@ class CascadeTags:
     alarm_sensor_fault: str = "alarm.sensor_fault"
     alarm_pressure_sensor: str = "alarm.pressure_sensor"
     alarm_flow_sensor: str = "alarm.flow_sensor"
+    alarm_pressure_loop: str = "alarm.pressure_loop"
 
     def __post_init__(self) -> None:
         for f in fields(self):

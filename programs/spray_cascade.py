@@ -32,8 +32,10 @@ blocks. Alarms, status pins, the PID's manual pins and client gain writes are ha
 every ``status_every`` scans (10: 100 ms, an HMI's refresh); setpoints, sections and
 command bits at each loop call.
 
-**Spraying** (sections open) needs ``spray.enable``, no pressure-sensor trip, a flow
-target above 0 and open sections. Not spraying holds the pressure setpoint (spraying
+**Spraying** (sections open) needs ``spray.enable``, no pressure-sensor trip, a pressure
+PID that is not inactive (a failed tuning leaves it inactive, pump off: the sections close
+and ``alarm.pressure_loop`` says why until SetMode(3)), a flow target above 0 and open
+sections. Not spraying holds the pressure setpoint (spraying
 resumes at once) and freezes the flow loop; when spraying resumes, its correction is held
 for ``startup_hold_s`` while the pump comes up; while the PIDCompact tunes itself
 (pretuning or fine tuning, started over its Mode pins) the pressure setpoint is held
@@ -249,11 +251,13 @@ class SprayCascade(Program):
         if self.flow.spraying and not run:
             self._flow_step()  # close the sections now, not at the flow loop's next turn
         loop.control(dt, self.flow.p_sp, run)
+        if self.flow.spraying and loop.stopped:
+            self._flow_step()  # the PID went inactive (pump off): close them now too
 
     def _flow_step(self) -> None:
         dt, self.flow_dt = self.flow_dt, 0.0
         loop = self.pressure
-        self.flow.step(dt, loop.run, loop.q_bad, loop.tuning)
+        self.flow.step(dt, loop.run and not loop.stopped, loop.q_bad, loop.tuning)
 
     def _status_step(self) -> None:
         """Alarms, status pins, gain tags a client wrote, display values."""

@@ -49,10 +49,12 @@ switches to ``Mode`` (0..4); ManualEnable TRUE forces manual, its falling edge r
 ``Mode``; Reset TRUE holds inactive and clears errors, warnings and the integral, its
 falling edge returns to ``Mode``. ``Mode`` behaves as the S7 in/out pin: a change at the
 pin is taken as written; the block writes it when tuning starts (the mode to return to)
-and ends (3). Transfers into automatic from manual, substitute output or tuning are
-bumpless (the integral is set so that the first automatic output equals the last
-output; after a tuning that output is the tuning's estimate of the steady-state
-output); from inactive the controller starts fresh (integral 0).
+and ends (3). Transfers into automatic by ModeActivate or ManualEnable are bumpless (the
+integral is set so that the first automatic output equals the last output; after a tuning
+that output is the tuning's estimate of the steady-state output), from inactive too: the
+output starts from the 0 it held (the present actuator value) and moves by the integral,
+not by a P-kick. Only at start-up and when Reset is released does the controller start
+fresh (integral 0, output P + D).
 
 Errors latch in ``ErrorBits`` (and ``Error``) until a rising edge at ErrorAck or Reset,
 while still-pending errors set their bits again. Reaction in automatic: with
@@ -298,13 +300,14 @@ class PIDCompact:
                 s.State = MANUAL
             return WARN_MODE_LOCKED if act_rise else 0
         if reset_fall or man_fall or (first and p.RunModeByStartup):
-            return self._enter(s.Mode)
+            return self._enter(s.Mode, fresh=reset_fall or first)
         if act_rise:
             return self._enter(inp.Mode)
         return 0
 
-    def _enter(self, mode: int) -> int:
-        """Switch to ``mode``; returns a warning if it is not a mode one can select."""
+    def _enter(self, mode: int, fresh: bool = False) -> int:
+        """Switch to ``mode``; returns a warning if it is not a mode one can select.
+        ``fresh``: a start or a released Reset, where automatic starts from scratch."""
         s = self.state
         if mode not in range(5):
             return WARN_INVALID_MODE
@@ -316,7 +319,8 @@ class PIDCompact:
             self._cancel_tuning()
             s.Mode = AUTOMATIC
             if s.State != AUTOMATIC:
-                s.bumpless = s.State != INACTIVE
+                # from inactive too (the output 0 it held): no P-kick of the actuator
+                s.bumpless = not (fresh and s.State == INACTIVE)
                 s.State = AUTOMATIC
         else:
             self._cancel_tuning()

@@ -376,11 +376,11 @@ class FineTuner:
             self._t_last = self._t
             self._moves += 1
         done = len(self._cycles)
-        self.progress = 20.0 + 75.0 * min(1.0, done / 4)
-        if self.status == RUNNING and done >= self.max_periods:
-            return self._fail(ERR_FINE_OSCILLATION, self.bias)
-        if self.status != RUNNING:
+        if self.status != RUNNING:  # converged at this switch: progress stays at 100
             return self.bias
+        self.progress = 20.0 + 75.0 * min(1.0, done / 4)
+        if done >= self.max_periods:
+            return self._fail(ERR_FINE_OSCILLATION, self.bias)
         u = self._out()
         self._period.append((self._t, pv, u))
         return u

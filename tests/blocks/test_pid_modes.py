@@ -262,3 +262,19 @@ def test_substitute_state_can_be_left_by_hand() -> None:
     assert math.isnan(d.pins.Input)  # still invalid: back to 3, and 5 again at once
     assert d().State == 5
     assert d.activate(0).State == 0  # 5 → 0
+
+
+def test_automatic_from_inactive_is_bumpless_and_reset_release_starts_fresh() -> None:
+    # Gain 2, Ti 5 s, h = DT = 0.1 s, error 50 - 40 = 10: the integral moves the output by
+    # Gain * h / Ti * e = 0.4 per step; a P-kick would be Gain * e = 20
+    d = Driver(Gain=2.0, Ti=5.0, OutputLowerLimit=0.0, ActivateRecoverMode=False)
+    d()
+    assert d(Input=130.0).State == 0  # an error: inactive, output 0
+    d(Input=40.0)
+    first = d(Mode=3, ModeActivate=True)
+    assert first.State == 3 and first.Output == 0.0  # from the 0 it held
+    assert d(ModeActivate=False).Output == pytest.approx(0.4)
+    assert d().Output == pytest.approx(0.8)
+    d(Reset=True)
+    released = d(Reset=False)  # a released Reset starts from scratch: P + one I step
+    assert released.State == 3 and released.Output == pytest.approx(20.0 + 0.4)

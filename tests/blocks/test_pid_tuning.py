@@ -414,3 +414,13 @@ def test_tuning_copes_with_noise_and_higher_order(name: str, plant, mode: int) -
     info = ct.step_info(y, np.arange(len(y)) * dt, yfinal=sp)
     assert info["Overshoot"] <= 10.0, name
     assert abs(y[-1] - sp) <= 0.02 * sp, name
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_a_successful_tuning_ends_at_progress_100(mode: int) -> None:
+    _pid, outs = tune(fopdt_plant(0.1), 0.1, 50.0, FOPDT["params"], mode=mode)
+    tuning = [o.ProgressStatus for o in outs if o.State == mode]
+    assert outs[-1].State == 3 and outs[-1].ErrorBits == 0
+    assert outs[-1].ProgressStatus == 100.0
+    assert max(tuning) <= 100.0
+    assert outs[-1].TIR_State == (9900 if mode == 2 else 0)  # fine tuning's end counts too
