@@ -246,12 +246,21 @@ async def call(
 
 
 async def mode_calls(
-    st: _State, obj: str, method: str, modes: list[int], max_delay_s: float, seed: int
+    st: _State,
+    obj: str,
+    method: str,
+    modes: list[int],
+    max_delay_s: float,
+    seed: int,
+    state: str | None = None,
 ) -> list[str]:
     """SetMode(m) for each of ``modes``, one after the other, each after a random pause of
-    up to ``max_delay_s``; the status names, in order."""
+    up to ``max_delay_s``; the status names, in order. With ``state`` (a node id), after a
+    Good the State node is read until it shows m (for up to 0.5 s): "Good, State m" or
+    "Good, State never m"."""
     rng = random.Random(seed)
     obj_id, method_id = _node(st, obj).nodeid, _node(st, method).nodeid
+    loop = asyncio.get_running_loop()
     out = []
     for m in modes:
         await asyncio.sleep(rng.uniform(0.0, max_delay_s))
@@ -259,7 +268,14 @@ async def mode_calls(
             ObjectId=obj_id, MethodId=method_id,
             InputArguments=[ua.Variant(m, ua.VariantType.Int32)],
         )
-        out.append((await st.c.uaclient.call([req]))[0].StatusCode.name)
+        name = (await st.c.uaclient.call([req]))[0].StatusCode.name
+        if state is not None and name == "Good":
+            end = loop.time() + 0.5
+            while await _node(st, state).read_value() != m and loop.time() < end:
+                await asyncio.sleep(0.005)
+            seen = await _node(st, state).read_value() == m
+            name = f"Good, State {m}" if seen else f"Good, State never {m}"
+        out.append(name)
     return out
 
 
