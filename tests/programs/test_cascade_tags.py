@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from cascade_helpers import DEFAULT
 
-from plc_runtime.config import ConfigError, load
+from plc_runtime.project.loader import ConfigError, load
 from plc_runtime.testing import PlcHarness
 from programs.cascade_tags import CascadeTags
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.comm.opcua_passwords import hash_password
+from plc_runtime.comm.passwords import hash_password
 from tests.comm.opcua_client_worker import ClientProcess
 from tests.runtime.support import REPO, RunningRuntime
 
