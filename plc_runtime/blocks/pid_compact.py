@@ -8,10 +8,12 @@ Use::
     pid.state, pid.components                                  # inspect
 
 In a program, feed the pins from tags each scan, write ``out.Mode`` back to the Mode tag
-(it is an in/out pin), publish ``State``, ``ErrorBits``, ``SUT_State``/``TIR_State``,
-``ProgressStatus`` and the gains in use (``Gain``, ``Ti``, ``Td``, best as retained tags),
-and call ``pid.retune(Gain=tag.value, ...)`` when a client has written a gain tag
-(``retune`` returns False and does nothing when the values are the ones in use).
+(it is an in/out pin; write it only while the tag still holds ``pid.state.mode_pin``, the
+value the block saw, or a client's Mode written between two calls is lost), publish
+``State``, ``ErrorBits``, ``SUT_State``/``TIR_State``, ``ProgressStatus`` and the gains in
+use (``Gain``, ``Ti``, ``Td``, best as retained tags), and call
+``pid.retune(Gain=tag.value, ...)`` when a client has written a gain tag (``retune``
+returns False and does nothing when the values are the ones in use).
 
 Control law (PIDT1, two degrees of freedom), w setpoint, x process value::
 
