@@ -57,32 +57,44 @@ class Driver:
         self.plc.write_many({"pid.pressure.Mode": mode, "pid.pressure.ModeActivate": True})
 
 
-@pytest.mark.parametrize("gap", [None, 0, 1, 3])
-def test_a_command_at_every_phase_of_the_cadences_is_taken_once(cascade: Cascade,
-                                                                gap: int | None) -> None:
-    """``gap``: a second command is written that many scans after the block took the first
-    (its ModeActivate back to FALSE), before the block's next call; None: no second one."""
+@pytest.mark.parametrize(
+    ("cycle", "gap"),
+    [
+        ((4, 3), None),
+        ((4, 3), 0),
+        ((4, 3), 1),
+        ((4, 3), 3),
+        ((2, 3), None),  # StartFineTuning from automatic, then back (the issue: "ignored")
+        ((4, 2, 3), None),  # manual, StartFineTuning, SetMode(3) (the issue: both ignored)
+    ],
+)
+def test_a_command_at_every_phase_of_the_cadences_is_taken_once(
+    cascade: Cascade, cycle: tuple[int, ...], gap: int | None
+) -> None:
+    """The modes of ``cycle`` in turn, one at each phase; ``gap``: a second command is
+    written that many scans after the block took the first (its ModeActivate back to
+    FALSE), before the block's next call; None: no second one."""
     plc = cascade()
     plc.run_for(3.0)
     d = Driver(plc)
     expected: list[int] = []
-    mode = 4
+    modes = iter(cycle * PERIOD * 2)
     for phase in range(PERIOD):
         d.to_phase(phase)
+        mode = next(modes)
         d.command(mode)
         expected.append(mode)
-        mode = 7 - mode
         if gap is not None:
             d.scan(1)
             while plc.read("pid.pressure.ModeActivate"):
                 d.scan(1)
             d.scan(gap)
+            mode = next(modes)
             d.command(mode)
             expected.append(mode)
-            mode = 7 - mode
         d.scan(2 * PERIOD // 4 + 3)  # two block calls and a little more
         assert plc.read("pid.pressure.ModeActivate") is False
-        assert plc.read("pid.pressure.Mode") == expected[-1]
+        assert plc.read("pid.pressure.State") == expected[-1]
     assert d.changes == expected
 
 
