@@ -96,7 +96,7 @@ class PressureLoop:
 
     def read_commands(self) -> None:
         """The PID's manual pins and Mode (read at the status cadence and with ModeActivate:
-        a client's manual value needs no 10 ms answer, a mode switch takes the Mode)."""
+        a client's manual value needs no 10 ms answer; Mode is read at every call too)."""
         pins = self.pins
         self.pid_manual = pins.manual.value
         self.pid_manual_value = pins.manual_value.value
@@ -162,6 +162,8 @@ class PressureLoop:
         enable = self.enabled
         if activate:
             self.read_commands()
+        else:  # the in/out Mode pin at every call: a withdrawn command is undone at once
+            self.pid_mode = self.pins.mode.value
         manual, man_value, mode = self.pid_manual, self.pid_manual_value, self.pid_mode
         if self.trip_p and enable and (
             self.held or (not self._p_bad and pid.state.State == AUTOMATIC)

@@ -10,6 +10,7 @@ the block's State, and that record must be exactly the sequence of modes called.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -32,8 +33,7 @@ def rs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RunningServer]:
     cfg = with_overrides(load(DEFAULT), data_dir=tmp_path_factory.mktemp("modes"),
                          opcua_port=0, modbus_enabled=False)
     user = UserSpec("otto", "operator", hash_password("otto-pass-1", n=2**10))
-    cfg = cfg.__class__(**{**cfg.__dict__, "opcua": cfg.opcua.__class__(
-        **{**cfg.opcua.__dict__, "users": (user,)})})
+    cfg = dataclasses.replace(cfg, opcua=dataclasses.replace(cfg.opcua, users=(user,)))
     with running(cfg, native_io=True) as server:
         server.engine.run_for(3.0)  # spraying, pressure PID in automatic
         yield server
@@ -95,13 +95,14 @@ def test_a_refused_command_is_withdrawn_and_never_acts_later(
 def test_manual_enable_or_a_stopped_task_refuse_at_once(
     rs: RunningServer, client: ClientProcess
 ) -> None:
+    # ManualEnable is read at the status cadence (10 scans), then the block's next call (4)
     rs.engine.submit({"pid.pressure.ManualEnable": True})
-    rs.step(12)
+    rs.step(15)
     assert block_state(rs.engine) == 4
     assert client.run("call", PID, f"{PID}/SetMode", [(3, "Int32")]) == (
         "BadInvalidState", ["Good"])
     rs.engine.submit({"pid.pressure.ManualEnable": False})
-    rs.step(12)
+    rs.step(15)
     assert block_state(rs.engine) == 3  # its falling edge returns to Mode 3
     rs.engine.command("stop")
     rs.step()
