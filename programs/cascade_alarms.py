@@ -1,4 +1,5 @@
-"""The spray cascade's alarms: BOOL tags ``alarm.*``, delays by TON.
+"""The spray cascade's alarms: BOOL tags ``alarm.*`` (the default names; ``CascadeTags``
+renames them), delays by TON.
 
 =====================  ===========================================================
 alarm.pressure_high    pressure above ``spray.pressure_high_limit`` for the delay
@@ -8,6 +9,10 @@ alarm.flow_deviation   flow off its target by more than a fraction (10 %) for 2 
 alarm.pressure_sensor  transducer overflow/underflow (wire break); latched by the program
 alarm.flow_sensor      flowmeter overflow/underflow; latched by the program
 alarm.sensor_fault     either sensor alarm
+alarm.pressure_loop    the pressure PID is inactive while spraying is enabled (a failed
+                       tuning or another error reaction, or Mode 0): spraying stopped
+                       until it runs again (not during a pressure-sensor trip, which
+                       says why)
 alarm.active           any of the above
 =====================  ===========================================================
 
@@ -21,6 +26,7 @@ from __future__ import annotations
 
 from plc_runtime.blocks.iec import TON
 from plc_runtime.program import TagBinder
+from programs.cascade_tags import CascadeTags
 
 __all__ = ["CascadeAlarms"]
 
@@ -34,23 +40,32 @@ def _delay(timer: TON, condition: bool, dt: float) -> bool:
 
 
 class CascadeAlarms:
+    """The alarm tags of ``tags`` (``CascadeTags``), with their delays in s."""
+
     def __init__(
-        self, io: TagBinder, high_delay_s: float, low_delay_s: float, deviation_delay_s: float
+        self,
+        io: TagBinder,
+        tags: CascadeTags,
+        high_delay_s: float,
+        low_delay_s: float,
+        deviation_delay_s: float,
     ) -> None:
-        self.active = io.bool("alarm.active", write=True)
-        self.high = io.bool("alarm.pressure_high", write=True)
-        self.low = io.bool("alarm.pressure_low", write=True)
-        self.deviation = io.bool("alarm.flow_deviation", write=True)
-        self.sensor = io.bool("alarm.sensor_fault", write=True)
-        self.p_sensor = io.bool("alarm.pressure_sensor", write=True)
-        self.q_sensor = io.bool("alarm.flow_sensor", write=True)
-        self.p_high_limit = io.real("spray.pressure_high_limit")
-        self.p_low_limit = io.real("spray.pressure_low_limit")
+        self.active = io.bool(tags.alarm_active, write=True)
+        self.high = io.bool(tags.alarm_pressure_high, write=True)
+        self.low = io.bool(tags.alarm_pressure_low, write=True)
+        self.deviation = io.bool(tags.alarm_flow_deviation, write=True)
+        self.sensor = io.bool(tags.alarm_sensor_fault, write=True)
+        self.p_sensor = io.bool(tags.alarm_pressure_sensor, write=True)
+        self.q_sensor = io.bool(tags.alarm_flow_sensor, write=True)
+        self.loop = io.bool(tags.alarm_pressure_loop, write=True)
+        self.p_high_limit = io.real(tags.pressure_high_limit)
+        self.p_low_limit = io.real(tags.pressure_low_limit)
         self.t_high = TON(PT=high_delay_s)
         self.t_low = TON(PT=low_delay_s)
         self.t_dev = TON(PT=deviation_delay_s)
         self.state = (False, False, False)
         self.trips = (False, False)
+        self.loop_off = False
 
     def set_trips(self, pressure: bool, flow: bool) -> None:
         """The latched sensor trips of the program (written when they change)."""
@@ -59,6 +74,13 @@ class CascadeAlarms:
             self.p_sensor.value = pressure
             self.q_sensor.value = flow
             self.sensor.value = pressure or flow
+            self._active()
+
+    def set_loop_inactive(self, inactive: bool) -> None:
+        """The pressure PID is inactive while spraying is enabled (written on changes)."""
+        if inactive != self.loop_off:
+            self.loop_off = inactive
+            self.loop.value = inactive
             self._active()
 
     def step(
@@ -88,4 +110,4 @@ class CascadeAlarms:
             self._active()
 
     def _active(self) -> None:
-        self.active.value = any(self.state) or any(self.trips)
+        self.active.value = any(self.state) or any(self.trips) or self.loop_off

@@ -18,6 +18,13 @@ the same door and are acknowledged the same way (e.g. SetMode(3) -> {Mode: 3, Mo
 TRUE}); the owning program passes them to the block and resets ModeActivate / ErrorAck. A
 method whose pin is not wired answers ``BadNotSupported``. The PLC object's Run / Stop /
 ResetFault are the gateway's commands, through the same door.
+
+The mode methods (SetMode, StartPretuning, StartFineTuning) answer once the block took the
+command (``comm.mode_command``): Good when its State shows the mode; ``BadInvalidState`` when
+it cannot take it (the program's task not in RUN, ManualEnable or Reset holding the block, an
+error the block answered with); ``BadTimeout`` when it did not take it within 0.5 s (the
+command is then withdrawn, so it never acts later). Never Good for a command the block did
+not take.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from asyncua import ua
 from ...image.tags import WriteRejected
 from ...image.tagspec import TagSpec
 from ..ack import WriteDoor
+from ..mode_command import ModeCommander, ModeResult
 from .access import CALL, CALL_PLC, WRITE, WRITE_SYSTEM
 from .model import IEC_VARIANT, MethodBinding
 
@@ -49,6 +57,14 @@ _REASON_STATUS = {
     "timeout": _S.BadTimeout,
     "offline": _S.BadResourceUnavailable,
 }
+_MODE_STATUS = {
+    "taken": _S.Good,
+    "not_running": _S.BadInvalidState,
+    "locked": _S.BadInvalidState,
+    "refused": _S.BadInvalidState,
+    "timeout": _S.BadTimeout,
+}
+_MODE_METHODS = {"SetMode": None, "StartPretuning": 1, "StartFineTuning": 2}
 
 
 def status_for(reason: str) -> int:
@@ -146,9 +162,15 @@ class WriteGate:
 class MethodGate:
     """Runs the PLC's and the function blocks' methods for a user with some rights."""
 
-    def __init__(self, door: WriteDoor, methods: Mapping[ua.NodeId, MethodBinding]) -> None:
+    def __init__(
+        self,
+        door: WriteDoor,
+        methods: Mapping[ua.NodeId, MethodBinding],
+        program_tasks: Mapping[str, str] | None = None,
+    ) -> None:
         self.door = door
         self.methods = methods
+        self.modes = ModeCommander(door, program_tasks or {})
 
     def handles(self, method_id: ua.NodeId) -> bool:
         return method_id in self.methods
@@ -188,12 +210,14 @@ class MethodGate:
         if writes is None:
             res.StatusCode = ua.StatusCode(_S.BadNotSupported)
             return res
-        return await self._submit(
+        if binding.name in _MODE_METHODS:
+            mode = _MODE_METHODS[binding.name]
+            return await self._mode(res, binding, args[0].Value if mode is None else mode, who)
+        return await self._submit(  # AcknowledgeError: answered once latched
             res,
             self.door.write(writes, source="opcua", allow_read_only=True),
             binding,
             who,
-            arg_pin=binding.instance.pin("Mode") if want else None,
         )
 
     @staticmethod
@@ -209,23 +233,42 @@ class MethodGate:
         value = {"StartPretuning": 1, "StartFineTuning": 2}.get(binding.name, mode)
         return {mode_tag: value, activate: True}
 
+    async def _mode(
+        self, res: ua.CallMethodResult, binding: MethodBinding, mode: int, who: str
+    ) -> ua.CallMethodResult:
+        inst = binding.instance
+        assert inst is not None
+        name = binding.nodeid.to_string()
+        try:
+            result: ModeResult = await self.modes.run(inst, mode, source="opcua")
+        except WriteRejected as exc:
+            mode_pin = inst.pin("Mode")
+            if mode_pin in exc.errors:  # the Mode argument was bad
+                res.StatusCode = ua.StatusCode(_S.BadInvalidArgument)
+                res.InputArgumentResults = [ua.StatusCode(status_for(exc.errors[mode_pin][0]))]
+            else:
+                res.StatusCode = ua.StatusCode(status_for(next(iter(exc.errors.values()))[0]))
+            log.info("OPC UA call %s by %s refused: %s", name, who, exc)
+            return res
+        res.StatusCode = ua.StatusCode(_MODE_STATUS[result.outcome])
+        if result.taken:
+            log.info("OPC UA call %s(%d) by %s: taken", name, mode, who or "?")
+        else:
+            log.info("OPC UA call %s(%d) by %s refused (%s): %s", name, mode, who or "?",
+                     res.StatusCode.name, result.reason)
+        return res
+
     async def _submit(
         self,
         res: ua.CallMethodResult,
         action: Coroutine[Any, Any, object],
         binding: MethodBinding,
         who: str,
-        arg_pin: str | None = None,
     ) -> ua.CallMethodResult:
         try:
             await action
         except WriteRejected as exc:
-            reason = next(iter(exc.errors.values()))[0]
-            if arg_pin is not None and arg_pin in exc.errors:  # the Mode argument was bad
-                res.StatusCode = ua.StatusCode(_S.BadInvalidArgument)
-                res.InputArgumentResults = [ua.StatusCode(status_for(exc.errors[arg_pin][0]))]
-            else:
-                res.StatusCode = ua.StatusCode(status_for(reason))
+            res.StatusCode = ua.StatusCode(status_for(next(iter(exc.errors.values()))[0]))
             log.info("OPC UA call %s by %s refused: %s", binding.nodeid.to_string(), who, exc)
             return res
         log.info("OPC UA call %s by %s", binding.nodeid.to_string(), who or "?")

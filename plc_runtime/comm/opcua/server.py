@@ -213,7 +213,8 @@ class OpcuaServer:
         await add_model(server.iserver.isession, plan)
         aspace = server.iserver.aspace
         write_gate = WriteGate(self.door, plan.node_tags, lambda nodeid: nodeid in aspace)
-        method_gate = MethodGate(self.door, plan.methods)
+        program_tasks = {p: t.name for t in self.config.tasks for p in t.programs}
+        method_gate = MethodGate(self.door, plan.methods, program_tasks)
         for nodeid, binding in plan.methods.items():
             server.link_method(server.get_node(nodeid), self._internal_method(method_gate, binding))
         if self.history is not None:
