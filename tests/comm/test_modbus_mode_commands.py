@@ -10,10 +10,11 @@ on a virtual clock, stepped by the test.
 
 from __future__ import annotations
 
+import asyncio
 import random
 from pathlib import Path
 
-from modbus_support import served
+from modbus_support import served, until_queued
 from pymodbus.client import AsyncModbusTcpClient
 
 from plc_runtime.project.loader import load, with_overrides
@@ -40,6 +41,13 @@ async def test_mode_and_mode_activate_written_apart_are_each_taken_once(tmp_path
                     last = prog.pid.state.State
                     changes.append(last)
 
+        async def latched(request: object) -> None:
+            # a write is answered once the engine latched it: step the scan that does
+            task = asyncio.ensure_future(request)  # type: ignore[arg-type]
+            await until_queued(s.engine, task)
+            step()
+            assert not (await asyncio.wait_for(task, 5.0)).isError()
+
         step(300)  # spraying, automatic
         assert last == 3
         changes.clear()
@@ -50,9 +58,9 @@ async def test_mode_and_mode_activate_written_apart_are_each_taken_once(tmp_path
             modes = [4, 3] * (COMMANDS // 2)
             for m in modes:
                 step(rng.randrange(0, 40))
-                assert not (await c.write_register(MODE_HR, m, device_id=1)).isError()
+                await latched(c.write_register(MODE_HR, m, device_id=1))
                 step(rng.randrange(0, 4))  # the Mode alone may meet a status publish
-                assert not (await c.write_coil(ACTIVATE_COIL, True, device_id=1)).isError()
+                await latched(c.write_coil(ACTIVATE_COIL, True, device_id=1))
                 for _ in range(20):
                     step()
                     if not (await c.read_coils(ACTIVATE_COIL, count=1, device_id=1)).bits[0]:
