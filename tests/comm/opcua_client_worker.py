@@ -293,6 +293,52 @@ async def history(
     ]
 
 
+def _when(text: str | None) -> datetime:
+    return datetime.fromisoformat(text) if text else ua.get_win_epoch()
+
+
+async def history_pages(
+    st: _State,
+    nodeids: list[str],
+    start: str | None,
+    end: str | None,
+    n: int,
+    points: list[str | None] | None = None,
+    release: bool = False,
+) -> list[tuple[str, list[tuple[Any, str, str | None]], str | None]]:
+    """ONE raw HistoryRead request for ``nodeids`` (each with its continuation point, hex):
+    per node (status name, [(value, status name, source timestamp ISO)], next point hex)."""
+    details = ua.ReadRawModifiedDetails()
+    details.IsReadModified = False
+    details.StartTime, details.EndTime = _when(start), _when(end)
+    details.NumValuesPerNode = n
+    details.ReturnBounds = False
+    params = ua.HistoryReadParameters()
+    params.HistoryReadDetails = details
+    params.TimestampsToReturn = ua.TimestampsToReturn.Both
+    params.ReleaseContinuationPoints = release
+    for i, nid in enumerate(nodeids):
+        rv = ua.HistoryReadValueId()
+        rv.NodeId = _node(st, nid).nodeid
+        cp = points[i] if points else None
+        rv.ContinuationPoint = bytes.fromhex(cp) if cp else None
+        params.NodesToRead.append(rv)
+    out = []
+    for res in await st.c.uaclient.history_read(params):
+        data = getattr(res.HistoryData, "DataValues", None)  # an empty ExtensionObject if Bad
+        rows = [
+            (
+                dv.Value.Value if dv.Value is not None else None,
+                dv.StatusCode.name,
+                dv.SourceTimestamp.isoformat() if dv.SourceTimestamp else None,
+            )
+            for dv in data or []
+        ]
+        cont = res.ContinuationPoint.hex() if res.ContinuationPoint else None
+        out.append((res.StatusCode.name, rows, cont))
+    return out
+
+
 COMMANDS = {
     f.__name__: f
     for f in (
@@ -313,6 +359,7 @@ COMMANDS = {
         subscribe,
         changes,
         history,
+        history_pages,
     )
 }
 

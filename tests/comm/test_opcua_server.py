@@ -546,7 +546,9 @@ def test_history_read_returns_the_trend(rs: RunningServer, client: ClientProcess
         rows = client.run("history", node, start.isoformat(), end.isoformat(), 0)
         got = [(v, datetime.fromisoformat(ts)) for v, status, ts in rows if status == "Good"]
         assert got[-4:] == expected
-    assert client.run("history", "ns=2;s=t.bool_rw", start.isoformat(), end.isoformat(), 0) == []
+    with pytest.raises(ClientError) as err:  # no history: the client is told so (Part 11)
+        client.run("history", "ns=2;s=t.bool_rw", start.isoformat(), end.isoformat(), 0)
+    assert err.value.status == "BadHistoryOperationUnsupported"
 
 
 # --- logins -------------------------------------------------------------------------------

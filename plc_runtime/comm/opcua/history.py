@@ -10,9 +10,12 @@ through the server's HistoryManager) with four changes:
 * timestamps are stored as ISO text and parsed back as UTC, never through sqlite3's default
   converters (deprecated since Python 3.12);
 * old values are dropped relative to the newest source timestamp of the tag, so the kept
-  window (``history_period_s``) does not depend on the host clock agreeing with the scan's.
+  window (``history_period_s``) does not depend on the host clock agreeing with the scan's;
+* reads run in a worker thread with a connection of its own (``read_page``), in pages, so a
+  client reading thousands of values never holds up the event loop the publisher records on.
 
-The publisher feeds it directly (``record``), since it knows what changed.
+The publisher feeds it directly (``record``), since it knows what changed. Clients' HistoryRead
+requests are answered by ``history_read``, which pages through ``read_page``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sqlite3
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -30,12 +37,25 @@ from asyncua.common.utils import Buffer
 from asyncua.server.history_sql import HistorySQLite
 from asyncua.ua.ua_binary import variant_from_binary, variant_to_binary
 
-__all__ = ["PlcHistory"]
+__all__ = ["PAGE_MAX", "PlcHistory", "RawQuery"]
 
 log = logging.getLogger("plc_runtime.comm.opcua")
 
+PAGE_MAX = 500  # values in one answer: asyncua encodes an answer in one go (500: ~10 ms)
 _FAR_FUTURE = datetime(9999, 1, 1, tzinfo=UTC)
 _Row = tuple[str | None, str | None, int, str, str, bytes]
+Cursor = tuple[str, int]  # (SourceTimestamp text, _Id) of the last row handed out
+
+
+@dataclass(frozen=True, slots=True)
+class RawQuery:
+    """The values of ``node`` with ``lo <= SourceTimestamp <= hi``, in time order (newest
+    first when ``descending``)."""
+
+    node: ua.NodeId
+    lo: datetime
+    hi: datetime
+    descending: bool = False
 
 
 def _ts(dt: datetime | None) -> str | None:
@@ -62,7 +82,7 @@ class PlcHistory(HistorySQLite):
         period: timedelta,
         *,
         flush_interval_s: float = 1.0,
-        max_response: int = 10_000,
+        max_response: int = PAGE_MAX,
     ) -> None:
         super().__init__(str(path), max_history_data_response_size=max_response)
         self.path = path
@@ -73,6 +93,10 @@ class PlcHistory(HistorySQLite):
         self._known: set[ua.NodeId] = set()
         self._newest: dict[ua.NodeId, datetime] = {}
         self._task: asyncio.Task[None] | None = None
+        self._flushing = asyncio.Lock()  # a read waits for a flush in progress to commit
+        self._reader = ThreadPoolExecutor(1, thread_name_prefix="opcua-history-read")
+        self._local = threading.local()
+        self._reader_conns: list[sqlite3.Connection] = []
         self.recorded = 0
 
     async def init(self) -> None:
@@ -92,7 +116,14 @@ class PlcHistory(HistorySQLite):
             self._task = None
         with contextlib.suppress(aiosqlite.Error, ValueError):
             await self.flush()
+        await asyncio.get_running_loop().run_in_executor(self._reader, self._close_reader)
+        self._reader.shutdown(wait=True)
         await super().stop()
+
+    def _close_reader(self) -> None:
+        for conn in self._reader_conns:
+            conn.close()
+        self._reader_conns.clear()
 
     def _get_table_name(self, node_id: ua.NodeId) -> str:
         return f"{node_id.NamespaceIndex}_{node_id.Identifier}"
@@ -111,6 +142,12 @@ class PlcHistory(HistorySQLite):
     def alias(self, alias_id: ua.NodeId, node_id: ua.NodeId) -> None:
         """HistoryRead of ``alias_id`` (a pin node) reads the history of ``node_id``."""
         self._aliases[alias_id] = node_id
+
+    def historized(self, node_id: ua.NodeId) -> ua.NodeId | None:
+        """The node whose history a HistoryRead of ``node_id`` reads (a pin node reads its
+        tag's), or None when ``node_id`` has no history."""
+        node_id = self._aliases.get(node_id, node_id)
+        return node_id if node_id in self._known else None
 
     def record(self, nodeid: ua.NodeId, dv: ua.DataValue) -> None:
         var = dv.Value if dv.Value is not None else ua.Variant()
@@ -141,6 +178,10 @@ class PlcHistory(HistorySQLite):
 
     async def flush(self) -> None:
         """Write the buffered values in one transaction and drop those past the period."""
+        async with self._flushing:
+            await self._flush()
+
+    async def _flush(self) -> None:
         if not self._buffer:
             return
         buffer, self._buffer = self._buffer, {}
@@ -159,35 +200,64 @@ class PlcHistory(HistorySQLite):
     async def read_node_history(
         self, node_id: ua.NodeId, start: datetime | None, end: datetime | None, nb_values: int
     ) -> tuple[list[ua.DataValue], datetime | None]:
-        node_id = self._aliases.get(node_id, node_id)
-        if node_id not in self._known:
+        """asyncua's storage interface: up to ``nb_values`` values (0: a page), and the
+        source time the next read starts from if more are left."""
+        primary = self.historized(node_id)
+        if primary is None:
             return [], None
-        await self.flush()
         epoch = ua.get_win_epoch()
-        order = "ASC"
-        if start is None or start == epoch:
-            order, start = "DESC", epoch
-        if end is None or end == epoch:
-            end = _FAR_FUTURE
-        lo, hi = (start, end) if start < end else (end, start)
-        if start > end:
-            order = "DESC"
+        start = None if start is None or start == epoch else start
+        end = None if end is None or end == epoch else end
+        if start is None:  # no start: newest first, back from the end
+            query = RawQuery(primary, epoch, end or _FAR_FUTURE, descending=True)
+        elif end is None:
+            query = RawQuery(primary, start, _FAR_FUTURE)
+        else:
+            lo, hi = (start, end) if start <= end else (end, start)
+            query = RawQuery(primary, lo, hi, descending=start > end)
         cap = self.max_history_data_response_size
-        limit = cap + 1 if nb_values <= 0 or nb_values > cap else nb_values
-        table = self._get_table_name(node_id)
+        limit = cap if nb_values <= 0 else min(nb_values, cap)
+        values, more = await self.read_page(query, None, limit)
+        if more is None or (0 < nb_values <= cap):
+            return values, None
+        nxt, _ = await self.read_page(query, more, 1)
+        return values, nxt[0].SourceTimestamp if nxt else None
+
+    async def read_page(
+        self, query: RawQuery, after: Cursor | None, limit: int
+    ) -> tuple[list[ua.DataValue], Cursor | None]:
+        """Up to ``limit`` values of ``query`` after ``after``, and the cursor to read on
+        from when more are left (else None). The buffered values are written first; the
+        query runs in the reader thread."""
+        await self.flush()
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(self._reader, self._select, query, after, limit)
+
+    def _select(
+        self, query: RawQuery, after: Cursor | None, limit: int
+    ) -> tuple[list[ua.DataValue], Cursor | None]:
+        conn: sqlite3.Connection | None = getattr(self._local, "conn", None)
+        if conn is None:
+            conn = self._local.conn = sqlite3.connect(self._db_file)
+            self._reader_conns.append(conn)
+        table = self._get_table_name(query.node)
+        cmp, order = ("<", "DESC") if query.descending else (">", "ASC")
+        where = "SourceTimestamp BETWEEN ? AND ?"
+        args: list[Any] = [_ts(query.lo), _ts(query.hi)]
+        if after is not None:
+            where += f" AND (SourceTimestamp, _Id) {cmp} (?, ?)"
+            args += list(after)
         sql = (
-            f'SELECT ServerTimestamp, SourceTimestamp, StatusCode, VariantBinary FROM "{table}" '
-            f"WHERE SourceTimestamp BETWEEN ? AND ? ORDER BY _Id {order} LIMIT ?"
+            f"SELECT ServerTimestamp, SourceTimestamp, StatusCode, VariantBinary, _Id "
+            f'FROM "{table}" WHERE {where} '
+            f"ORDER BY SourceTimestamp {order}, _Id {order} LIMIT ?"
         )
-        results: list[ua.DataValue] = []
-        async with self._db.execute(sql, (_ts(lo), _ts(hi), limit)) as cursor:
-            async for row in cursor:
-                results.append(self._datavalue(row))
-        cont = None
-        if len(results) > cap:
-            cont = results[cap].SourceTimestamp
-            results = results[:cap]
-        return results, cont
+        rows = conn.execute(sql, (*args, limit + 1)).fetchall()
+        more: Cursor | None = None
+        if len(rows) > limit:
+            rows = rows[:limit]
+            more = (rows[-1][1], rows[-1][4])
+        return [self._datavalue(r) for r in rows], more
 
     @staticmethod
     def _datavalue(row: Any) -> ua.DataValue:

@@ -5,7 +5,9 @@ work is proportional to the number of changed tags. A changed tag gets one ``Dat
 (source timestamp = the scan's wall time, server timestamp = now) written to each of its
 nodes (the tag variable and any function-block pin that shows it), which triggers asyncua's
 data-change notifications for subscribed clients. Tags whose sensor is in fault are published
-``BadSensorFailure`` with a null value (OPC UA Part 4, 7.7.1: a Bad value is not used).
+``BadSensorFailure`` with a null value (OPC UA Part 4, 7.7.1: a Bad value is not used), once
+when the fault begins; a tag gets one value per snapshot, so a fault that begins or ends on
+the scan its value changed is not published (nor historized) twice.
 
 The values are stored into the nodes' Value attributes directly and the node's data-change
 callbacks are awaited, as ``AddressSpace.write_attribute_value`` does, minus its per-call
@@ -120,7 +122,9 @@ class Publisher:
         src = datetime.fromtimestamp(snap.wall_time, UTC)
         srv = datetime.now(UTC)
         faults = snap.faults
+        was_faulty = self._prev_faults
         prev = self._prev
+        done: set[str] = set()  # a tag gets one value per snapshot, however it changed
         n = 0
         for g in self._groups:
             new = snap.array(g.dtype)
@@ -140,15 +144,18 @@ class Publisher:
                 if e is None:
                     continue
                 if faults and e.name in faults:
+                    if e.name in was_faulty:  # already Bad, and a Bad value is not used
+                        continue
                     dv = PublishedValue(_NULL, SENSOR_FAULT, src, srv)
                 else:
                     dv = PublishedValue(ua.Variant(value, e.vtype), GOOD, src, srv)
                 await self._store(e, dv)
+                done.add(e.name)
                 n += 1
-        if faults != self._prev_faults:
-            for name in faults ^ self._prev_faults:
+        if faults != was_faulty:
+            for name in faults ^ was_faulty:
                 e = self._entries.get(name)
-                if e is None:
+                if e is None or name in done:
                     continue
                 if name in faults:
                     dv = PublishedValue(_NULL, SENSOR_FAULT, src, srv)

@@ -31,6 +31,7 @@ from .access import PlcPermissions, PlcUserManager, rights_of
 from .aspace import close_cache
 from .gate import MethodGate, WriteGate
 from .history import PlcHistory
+from .history_read import HistoryService
 from .model import MethodBinding, ModelPlan, add_model, plan_model
 from .publish import Publisher
 from .security import POLICIES, Credentials, OpcuaSecurityError, load_credentials
@@ -229,6 +230,7 @@ class OpcuaServer:
         iserver: PlcInternalServer = server.iserver
         iserver.write_gate = write_gate
         iserver.method_gate = method_gate
+        iserver.history_service = HistoryService(self.history, lambda nodeid: nodeid in aspace)
 
     @staticmethod
     def _internal_method(gate: MethodGate, binding: MethodBinding) -> Any:

@@ -6,7 +6,9 @@ the user. ``PlcSession`` takes both over for client (external) sessions: a Write
 ``WriteGate`` as a whole, a Call of one of our methods to the ``MethodGate`` with the
 session user's rights. Reads of UserAccessLevel and UserExecutable answer for the session's
 user (asyncua stores one value for everybody), so a client greys out what it may not do.
-The server's own internal session is left as asyncua made it. Session timeouts are capped at
+HistoryRead goes to the ``HistoryService`` (``history_read``), which keeps a session's
+continuation points until it uses, releases or closes them. The server's own internal
+session is otherwise left as asyncua made it. Session timeouts are capped at
 ``MAX_SESSION_TIMEOUT_S``.
 """
 
@@ -24,6 +26,7 @@ from asyncua.server.internal_session import InternalSession
 from .access import rights_of
 from .aspace import build_cache, cache_dir, load_cache
 from .gate import MethodGate, WriteGate
+from .history_read import HistoryService
 
 __all__ = ["PlcInternalServer", "PlcSession"]
 
@@ -71,6 +74,17 @@ class PlcSession(InternalSession):
             return [ua.StatusCode(ua.StatusCodes.BadInvalidState) for _ in params.NodesToWrite]
         return await gate.write(rights_of(self.user), params.NodesToWrite, self._who())
 
+    async def history_read(self, params: ua.HistoryReadParameters) -> list[ua.HistoryReadResult]:
+        service = self.iserver.history_service
+        if service is None:
+            return await super().history_read(params)
+        return await service.read(self, params)
+
+    async def close_session(self, delete_subs: bool = True) -> None:
+        if self.iserver.history_service is not None:
+            self.iserver.history_service.forget(self)
+        await super().close_session(delete_subs)
+
     async def call(self, params: list[ua.CallMethodRequest]) -> list[ua.CallMethodResult]:
         gate = self.iserver.method_gate
         if not self.external or gate is None:
@@ -96,6 +110,7 @@ class PlcInternalServer(InternalServer):
         self.max_session_timeout_ms = MAX_SESSION_TIMEOUT_S * 1000
         self.write_gate: WriteGate | None = None
         self.method_gate: MethodGate | None = None
+        self.history_service: HistoryService | None = None
 
     async def load_standard_address_space(self, shelf_file: Path | None = None) -> None:
         """The standard nodes from the cache of ``opcua_aspace`` when there is a good one;
