@@ -6,9 +6,11 @@ import argparse
 import json
 import logging
 import sys
+import urllib.parse
 from pathlib import Path
 from typing import Any
 
+from ..comm.listen import ListenError, check_free
 from ..image.tagtable import to_csv, to_markdown, to_table
 from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
@@ -105,6 +107,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             data_dir=Path(args.data_dir) if args.data_dir else None,
             modbus_port=args.modbus_port,
             opcua_port=args.opcua_port,
+            host=args.host,
         )
     except ValueError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
@@ -125,12 +128,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(issue, file=sys.stderr)
         return 2
     try:
+        check_free(_listen_addresses(cfg))
         if split:
             from ..runner.split import SplitRuntime
 
             SplitRuntime(cfg).run(args.duration)
         else:
             runtime.run(args.duration)
+    except ListenError as exc:  # a port in use: one line; the traceback only at DEBUG
+        print(exc, file=sys.stderr)
+        log.debug("could not listen", exc_info=True)
+        return 1
     except RetainNotSaved as exc:  # a clean stop that lost retained values is a failure
         log.error("stopped, but %s", exc)
         return 1
@@ -138,6 +146,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         log.error("cannot run: %s", exc)
         return 1
     return 0
+
+
+def _listen_addresses(cfg: PlcConfig) -> list[tuple[str, str, int, str]]:
+    out = []
+    if cfg.modbus.enabled:
+        out.append(("Modbus TCP", cfg.modbus.host, cfg.modbus.port, "--modbus-port"))
+    if cfg.opcua.enabled:
+        url = urllib.parse.urlparse(cfg.opcua.endpoint)
+        if url.port is not None:
+            out.append(("OPC UA", url.hostname or "127.0.0.1", url.port, "--opcua-port"))
+    return out
 
 
 def cmd_check(args: argparse.Namespace) -> int:

@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from ..comm import enabled_servers
+from ..comm.listen import ListenError
 from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from ..image.tags import Layout, ProcessImage, Snapshot, WriteTicket, validate_writes
@@ -210,14 +211,18 @@ def comm_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
     gateway = ShmGateway(layout, snapshots, outbox)
     servers = enabled_servers(config, gateway)
 
-    async def serve() -> None:
+    async def serve() -> bool:
         started = []
         try:
             # building asyncua's standard address space makes ~10^6 objects: without the
             # collector's passes over them it takes a quarter less time
             gc.disable()
             for server in servers:
-                await server.start()
+                try:
+                    await server.start()
+                except ListenError as exc:  # the supervisor says it, in one line
+                    ready.put(("failed", os.getpid(), str(exc)))
+                    return False
                 started.append(server)
             gc.collect()
             gc.freeze()
@@ -225,6 +230,7 @@ def comm_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
             ready.put(("comm", os.getpid(), [s.name for s in started]))
             while not stop.is_set():
                 await asyncio.sleep(0.05)
+            return True
         finally:
             for server in reversed(started):
                 try:
@@ -234,10 +240,12 @@ def comm_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
             await outbox.close()
 
     try:
-        asyncio.run(serve())
+        listened = asyncio.run(serve())
     finally:
         board.close()
         snapshots.close()
+    if not listened:
+        sys.exit(1)
 
 
 class SplitRuntime:
@@ -321,6 +329,8 @@ class SplitRuntime:
                         raise RuntimeError(f"the {role_name} process exited with code "
                                            f"{p.exitcode} while starting") from None
                 continue
+            if role == "failed":
+                raise ListenError(info)
             want.discard(role)
             log.info("%s process %d ready%s", role, pid, f" ({', '.join(info)})" if info else "")
 
@@ -399,7 +409,10 @@ class SplitRuntime:
                 if self.stop_event.wait(self.restart_backoff_s):
                     return
                 self.comm_proc = self._start_comm()
-                self._wait_ready({"comm"})
+                try:
+                    self._wait_ready({"comm"})
+                except ListenError as exc:  # taken meanwhile: the scan goes on, retry later
+                    log.error("comm process could not restart: %s", exc)
 
     def _shutdown(self) -> None:
         if hasattr(self, "_stop"):

@@ -81,7 +81,11 @@ from pymodbus.server import ModbusTcpServer
 from pymodbus.server.requesthandler import ServerRequestHandler
 from pymodbus.simulator import SimDevice
 
+from ..listen import QuietListenErrors, bind_errno, listen_error
+
 log = logging.getLogger("plc_runtime.comm.modbus")
+# pymodbus warns "Failed to start server" before we raise the sentence that says why
+logging.getLogger("pymodbus.logging").addFilter(QuietListenErrors())
 
 Gate = Callable[[ModbusPDU], int | None]
 
@@ -441,11 +445,9 @@ class GuardedTcpServer(ModbusTcpServer):
         host, port = self.comm_params.source_address or ("", 0)
         try:
             await self.serve_forever(background=True)
-        except RuntimeError as exc:
-            raise OSError(
-                f"Modbus TCP cannot listen on {host}:{port} (in use, or not an address of "
-                "this machine); set comm.modbus.port or use --modbus-port"
-            ) from exc
+        except RuntimeError as exc:  # pymodbus keeps the OSError to itself: bind to learn why
+            code = bind_errno(host, port)
+            raise listen_error("Modbus TCP", host, port, "--modbus-port", code) from exc
         self._listener = self.transport
         self._reaper = asyncio.create_task(self._reap_idle(), name="modbus idle timeout")
 

@@ -97,6 +97,7 @@ class PlcHistory(HistorySQLite):
         self._reader = ThreadPoolExecutor(1, thread_name_prefix="opcua-history-read")
         self._local = threading.local()
         self._reader_conns: list[sqlite3.Connection] = []
+        self._stopped = False
         self.recorded = 0
 
     async def init(self) -> None:
@@ -107,8 +108,9 @@ class PlcHistory(HistorySQLite):
         self._task = asyncio.create_task(self._flush_loop(), name="opcua-history")
 
     async def stop(self) -> None:
-        if self._db is None:  # never initialised (the server failed to start)
-            return
+        if self._db is None or self._stopped:  # never initialised, or stopped already
+            return                               # (asyncua stops it when start fails, and again)
+        self._stopped = True
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):

@@ -23,9 +23,13 @@ from typing import Any
 from asyncua import Server
 from asyncua.server.binary_server_asyncio import BinaryServer, OPCUAProtocol
 
+from ..listen import QuietListenErrors, listen_error
+
 __all__ = ["GuardedProtocol", "PlcUaServer"]
 
 log = logging.getLogger("plc_runtime.comm.opcua")
+# asyncua logs "error starting server" with the traceback of what we raise as one sentence
+logging.getLogger("asyncua.server.server").addFilter(QuietListenErrors())
 
 _HEADER = 8  # MessageType (3), ChunkType (1), MessageSize (4, little-endian, header included)
 _CLIENT_MESSAGES = frozenset({b"HEL", b"OPN", b"MSG", b"CLO"})  # what a client sends (Part 6)
@@ -65,6 +69,13 @@ class GuardedProtocol(OPCUAProtocol):
 
 
 class _GuardedBinaryServer(BinaryServer):
+    async def start(self) -> None:
+        try:
+            await super().start()
+        except OSError as exc:
+            host, port = str(self.hostname or "0.0.0.0"), int(self.port or 0)
+            raise listen_error("OPC UA", host, port, "--opcua-port", exc.errno) from exc
+
     def _make_protocol(self) -> OPCUAProtocol:
         return GuardedProtocol(
             iserver=self.iserver,
