@@ -163,3 +163,31 @@ def test_log_level_is_accepted_in_any_case() -> None:
     assert run.log_level_override == "WARNING"
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "--log-level", "verbose"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "--duration", "-1"], "argument --duration: must be > 0, got -1"),
+        (["run", "--duration", "0"], "argument --duration: must be > 0, got 0"),
+        (["run", "--duration", "nan"], "argument --duration: must be a finite number, got 'nan'"),
+        (["run", "--virtual", "--speed", "-2"], "argument --speed: must be > 0, got -2"),
+        (["run", "--modbus-port", "70000"], "argument --modbus-port: must be a port in 0..65535"),
+        (["run", "--opcua-port", "-1"], "argument --opcua-port: must be a port in 0..65535"),
+        (["run", "--opcua-port", "4840.5"], "argument --opcua-port: must be a whole number"),
+        (["read", "x", "--timeout", "0"], "argument --timeout: must be > 0, got 0"),
+        (["read", "x", "--every", "-0.5"], "argument --every: must be > 0, got -0.5"),
+        (["read", "x", "--every", "1", "--count", "0"], "argument --count: must be >= 1, got 0"),
+        (["read", "x", "--port", "0"], "argument --port: must be a port in 1..65535, got 0"),
+        (["write", "x=1", "--timeout", "-3"], "argument --timeout: must be > 0, got -3"),
+        (["health", "--timeout", "inf"], "argument --timeout: must be a finite number"),
+        (["simulate", "flow-step", "--duration", "-5"], "argument --duration: must be > 0"),
+    ],
+)
+def test_numeric_arguments_are_checked_as_parsed(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import re
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 from plc_runtime.image.tagtable import to_markdown
 from plc_runtime.project.loader import load
@@ -39,3 +43,59 @@ def test_modbus_map_is_the_generated_full_table() -> None:
     section = README.split("### The map of the default project")[1].split("### ")[0]
     expected = to_markdown(load(REPO / "hmi_tags.yaml").tags)
     assert expected in section, "regenerate with: plc-runtime tags --format md"
+
+
+def _subparsers(parser: argparse.ArgumentParser, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                full = f"{prefix}{name}"
+                inner = _subparsers(sub, f"{full} ")
+                out.update(inner or {full: sub})
+    return out
+
+
+def test_command_table_names_every_option() -> None:
+    """Each row of the command table shows every option of its command (from the parser)."""
+    from plc_runtime.cli import build_parser
+
+    section = README.split("## Command line\n")[1].split("\n## ")[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `plc-runtime ")]
+    missing = []
+    for command, sub in _subparsers(build_parser()).items():
+        row = next((r for r in rows if r.startswith(f"| `plc-runtime {command} ")
+                    or r.startswith(f"| `plc-runtime {command}`")), None)
+        assert row is not None, f"no row for plc-runtime {command}"
+        cell = row.split(" | ")[0]
+        for action in sub._actions:
+            longs = [o for o in action.option_strings if o.startswith("--") and o != "--help"]
+            if longs and not any(o in cell for o in longs):
+                missing.append(f"{command} {longs[0]}")
+    assert not missing, f"options missing from the README's command table: {missing}"
+
+
+def test_write_rejected_comes_from_plc_runtime_testing(tmp_path: Path) -> None:
+    from plc_runtime.testing import PlcHarness, WriteRejected
+
+    assert re.search(r"`WriteRejected`, from\s+`plc_runtime\.testing`", README)
+    plc = PlcHarness(REPO / "hmi_tags.yaml", data_dir=tmp_path)
+    try:
+        plc.run_for(0.1)
+        before = plc.read("spray.flow_sp")
+        with pytest.raises(WriteRejected) as err:
+            plc.write("spray.flow_sp", 50.0)  # declared range 0..15
+        assert err.value.errors["spray.flow_sp"][0] == "range"
+        plc.run_for(0.1)
+        assert plc.read("spray.flow_sp") == before
+    finally:
+        plc.close()
+
+
+def test_password_minimum_and_command_wording() -> None:
+    from plc_runtime.comm.opcua_passwords import MIN_PASSWORD_LENGTH
+
+    assert f"at least {MIN_PASSWORD_LENGTH} characters" in README
+    # command("reset") is a PlcHarness method, not something plc-runtime offers
+    assert "`plc-runtime`'s `command(" not in README
+    assert "`command(\"reset\")` of a `PlcHarness`" in README

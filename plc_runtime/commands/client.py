@@ -9,22 +9,25 @@ from typing import Any
 
 from ..comm.modbus.tagclient import TagClient, TagClientError, parse_assignment
 from ..image.systags import STATE_NAMES, STATE_RUN
+from . import count, positive_seconds, remote_port
 from .core import add_config_arg, load_or_report
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     add_config_arg(p)
     p.add_argument("--host", default="127.0.0.1", help="runtime address (default 127.0.0.1)")
-    p.add_argument("--port", type=int, help="Modbus port (default: the project's)")
-    p.add_argument("--timeout", type=float, default=2.0, metavar="S")
+    p.add_argument("--port", type=remote_port, help="Modbus port (default: the project's)")
+    p.add_argument("--timeout", type=positive_seconds, default=2.0, metavar="S",
+                   help="give up when the runtime does not answer in S seconds (default 2)")
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("read", help="read tags of a running runtime (Modbus TCP)")
     _common(p)
     p.add_argument("tags", nargs="+", metavar="TAG")
-    p.add_argument("--every", type=float, metavar="S", help="poll every S seconds until Ctrl-C")
-    p.add_argument("--count", type=int, metavar="N", help="with --every: stop after N polls")
+    p.add_argument("--every", type=positive_seconds, metavar="S",
+                   help="poll every S seconds until Ctrl-C")
+    p.add_argument("--count", type=count, metavar="N", help="with --every: stop after N polls")
     p.set_defaults(func=cmd_read)
 
     p = sub.add_parser("write", help="write tags of a running runtime (Modbus TCP)")
@@ -32,7 +35,14 @@ def register(sub: Any) -> None:
     p.add_argument("assignments", nargs="+", metavar="TAG=VALUE")
     p.set_defaults(func=cmd_write)
 
-    p = sub.add_parser("health", help="exit 0 if the runtime answers, is in RUN and scanning")
+    p = sub.add_parser(
+        "health",
+        help="exit 0 if the runtime is healthy, else 1 with the reason",
+        description="Healthy means: the runtime answers over Modbus TCP within --timeout, "
+        "plc.state is RUN, every task's task.<name>.state is RUN, and plc.cycle_count "
+        "advances between two reads a moment apart. Anything else is unhealthy (exit 1), "
+        "with every reason on one line.",
+    )
     _common(p)
     p.set_defaults(func=cmd_health)
 
@@ -94,20 +104,30 @@ def cmd_health(args: argparse.Namespace) -> int:
     cfg = load_or_report(args.config)
     if cfg is None:
         return 2
+    tasks = [f"task.{t.name}.state" for t in cfg.tasks]
+    names = ["plc.state", "plc.cycle_count", *tasks]
     try:
         with TagClient(cfg, args.host, args.port, args.timeout) as client:
-            first = client.read(["plc.state", "plc.cycle_count"])
+            first = client.read(names)
             time.sleep(min(0.5, max(0.05, 5 * min(t.interval_ms for t in cfg.tasks) / 1000)))
-            second = client.read(["plc.state", "plc.cycle_count"])
+            second = client.read(names)
     except TagClientError as exc:
         print(f"unhealthy: {exc}")
         return 1
-    state = int(second["plc.state"])
-    if state != STATE_RUN:
-        print(f"unhealthy: PLC in {STATE_NAMES.get(state, state)}")
-        return 1
+
+    def name(state: bool | int | float) -> str:
+        return str(STATE_NAMES.get(int(state), state))
+
+    reasons = []
+    if int(second["plc.state"]) != STATE_RUN:
+        reasons.append(f"PLC in {name(second['plc.state'])}")
+    for tag, task in zip(tasks, cfg.tasks, strict=True):
+        if int(second[tag]) != STATE_RUN:
+            reasons.append(f"task '{task.name}' in {name(second[tag])}")
     if second["plc.cycle_count"] == first["plc.cycle_count"]:
-        print("unhealthy: the scan is not advancing")
+        reasons.append("the scan is not advancing")
+    if reasons:
+        print(f"unhealthy: {'; '.join(reasons)}")
         return 1
-    print(f"healthy: RUN, cycle {second['plc.cycle_count']}")
+    print(f"healthy: RUN, {len(tasks)} task(s) in RUN, cycle {second['plc.cycle_count']}")
     return 0

@@ -15,6 +15,7 @@ from ..image.tagtable import to_csv, to_markdown, to_table
 from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
 from ..project.schema import SCHEMA
+from . import port, positive_number, positive_seconds
 
 log = logging.getLogger("plc_runtime.cli")
 DEFAULT_CONFIG = "hmi_tags.yaml"
@@ -51,17 +52,18 @@ def load_or_report(path: str) -> PlcConfig | None:
 def register(sub: Any) -> None:
     p = sub.add_parser("run", help="run the project (engine, I/O, Modbus and OPC UA servers)")
     add_config_arg(p)
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_seconds, metavar="S", help="stop after S seconds")
     p.add_argument(
         "--virtual",
         action="store_true",
         help="run on the virtual clock (as fast as possible, or --speed X)",
     )
-    p.add_argument("--speed", type=float, metavar="X", help="with --virtual: X times real time")
+    p.add_argument("--speed", type=positive_number, metavar="X",
+                   help="with --virtual: X times real time")
     p.add_argument("--host", metavar="ADDR",
                    help="listen address of both servers (default from the project: 127.0.0.1)")
-    p.add_argument("--modbus-port", type=int, metavar="N", help="override comm.modbus.port")
-    p.add_argument("--opcua-port", type=int, metavar="N", help="override the OPC UA port")
+    p.add_argument("--modbus-port", type=port, metavar="N", help="override comm.modbus.port")
+    p.add_argument("--opcua-port", type=port, metavar="N", help="override the OPC UA port")
     p.add_argument("--no-comm", action="store_true", help="run without Modbus/OPC UA servers")
     p.add_argument("--in-process", action="store_true",
                    help="engine and comm servers in one process (default: separate processes "

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..project.loader import ConfigError
+from . import positive_seconds
 
 UNITS = {"overshoot_pct": "%", "overshoot_paper_pct": "%", "peak_time_s": "s",
          "rise_time_s": "s", "settling_time_s": "s", "recovery_s": "s", "recovery_max_s": "s",
@@ -32,7 +33,7 @@ def register(sub: Any) -> None:
                    help="project file (default: hmi_tags.yaml; programs/paper.yaml for paper-*)")
     p.add_argument("--controller", choices=["pid", "fuzzy", "vufuzzy"],
                    help="paper scenarios: the controller (default fuzzy)")
-    p.add_argument("--duration", type=float, metavar="S", help="run S seconds instead")
+    p.add_argument("--duration", type=positive_seconds, metavar="S", help="run S seconds instead")
     p.add_argument("--csv", metavar="FILE", help="write the run (t,setpoint,pv,u,...) as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of the run")
     p.add_argument("--json", metavar="FILE", help="write the metrics as one JSON object")

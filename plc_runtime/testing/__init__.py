@@ -32,14 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..image.tags import Snapshot, WriteTicket
+from ..image.tags import Snapshot, WriteRejected, WriteTicket
 from ..io import IODriver, resolve_driver
 from ..program.params import Error, build_params
 from ..project.loader import PlcConfig, load, with_overrides
 from ..scan.clock import VirtualClock
 from ..scan.engine import ScanEngine
 
-__all__ = ["HarnessError", "PlcHarness"]
+__all__ = ["HarnessError", "PlcHarness", "WriteRejected"]  # WriteRejected: what write() raises
 
 
 class HarnessError(ValueError):

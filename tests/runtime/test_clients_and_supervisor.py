@@ -33,7 +33,7 @@ def cli(rt: RunningRuntime, *args: str) -> int:
 
 def test_read_write_health(runtime: RunningRuntime, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli(runtime, "health") == 0
-    assert capsys.readouterr().out.startswith("healthy: RUN, cycle ")
+    assert capsys.readouterr().out.startswith("healthy: RUN, 1 task(s) in RUN, cycle ")
     assert cli(runtime, "read", "spray.flow_sp") == 0
     assert capsys.readouterr().out.strip() == "spray.flow_sp=4 L/min"
     assert cli(runtime, "write", "spray.flow_sp=6.5") == 0
@@ -53,6 +53,21 @@ def test_read_write_health(runtime: RunningRuntime, capsys: pytest.CaptureFixtur
     assert "unhealthy: PLC in STOP" in capsys.readouterr().out
     assert cli(runtime, "write", "plc.cmd_run=true") == 0
     wait_for(lambda: cli(runtime, "health") == 0, 5, "RUN")
+
+
+def test_health_needs_every_task_in_run(
+    runtime: RunningRuntime, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the only task stopped, the PLC itself still in RUN and cycling: not healthy
+    assert cli(runtime, "write", "task.main.cmd_stop=true") == 0
+    wait_for(lambda: cli(runtime, "health") == 1, 5, "task STOP")
+    out = capsys.readouterr().out.splitlines()
+    assert out[-1] == "unhealthy: task 'main' in STOP"
+    with TagClient(load(runtime.config), port=runtime.port) as client:
+        assert client.read(["plc.state"])["plc.state"] == 1  # what health used to look at
+    assert cli(runtime, "write", "task.main.cmd_run=true") == 0
+    wait_for(lambda: cli(runtime, "health") == 0, 5, "task RUN")
+    assert capsys.readouterr().out.splitlines()[-1].startswith("healthy: RUN, 1 task(s) in RUN")
 
 
 def test_health_of_nothing_is_unhealthy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

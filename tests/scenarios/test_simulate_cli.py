@@ -60,11 +60,15 @@ def test_paper_scenario_with_a_controller(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("args", "msg"), [
     (["simulate", "nope"], "no scenario 'nope'"),
     (["simulate", "flow-step", "--controller", "pid"], "paper-a/-b"),
-    (["simulate", "flow-step", "--duration", "0"], "duration must be > 0"),
+    (["simulate", "flow-step", "--duration", "0"], "argument --duration: must be > 0, got 0"),
 ])
 def test_bad_arguments_exit_2(args: list[str], msg: str,
                               capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(args) == 2
+    try:
+        code = main(args)
+    except SystemExit as exc:  # refused by the argument parser
+        code = exc.code
+    assert code == 2
     assert msg in capsys.readouterr().err
 
 
