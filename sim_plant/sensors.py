@@ -15,6 +15,12 @@ underflow -32768 (16#8000). A broken wire reads 32767. Scaling back
 0-10 bar transducer reads 11.85 bar: a program must check the raw word (or the alarm
 limits) to see a wire break, exactly as on the PLC.
 
+Physical range. A transducer may also have a ``floor``: the lowest value it can indicate
+at all, whatever the noise. A flowmeter's is 0: a turbine meter counts pulses, and no
+pulses is no flow, never a negative one (without the floor its noise at zero flow would read
+-0.03 L/min, outside the tag's range). A pressure transducer has none: its 4-20 mA signal
+does undershoot, into the S7 undershoot range.
+
 Faults (``SensorFault``): STUCK freezes the raw word at its value when the fault began;
 WIRE_BREAK reads 32767; DRIFT adds an offset growing at ``drift_per_s`` (units per second)
 from the moment it began. Clearing a fault (NONE) returns to normal readings and drops
@@ -90,6 +96,8 @@ class SensorParams:
     tau_s : time constant of the first-order lag (0: none).
     noise_std : standard deviation of the white noise, engineering units.
     drift_per_s : rate of the drift fault, engineering units per second.
+    floor : the lowest reading the transducer can give (None: no floor; the signal may
+        undershoot ``lo``).
     """
 
     lo: float = 0.0
@@ -97,20 +105,25 @@ class SensorParams:
     tau_s: float = 0.01
     noise_std: float = 0.01
     drift_per_s: float = 0.05
+    floor: float | None = None
 
     def __post_init__(self) -> None:
         if not self.hi > self.lo:
             raise ValueError("sensor range needs hi > lo")
         if self.tau_s < 0 or self.noise_std < 0:
             raise ValueError("sensor tau_s and noise_std must be >= 0")
+        if self.floor is not None and not math.isfinite(self.floor):
+            raise ValueError("sensor floor must be a finite number (or null)")
 
 
 @dataclass(frozen=True)
 class FlowmeterParams(SensorParams):
-    """A flowmeter: the defaults of a 0-10 L/min turbine meter with a 4-20 mA transmitter."""
+    """A flowmeter: the defaults of a 0-10 L/min turbine meter with a 4-20 mA transmitter,
+    which never reads below zero flow."""
 
     tau_s: float = 0.1
     noise_std: float = 0.02
+    floor: float | None = 0.0
 
 
 PRESSURE_TRANSDUCER = SensorParams()
@@ -154,15 +167,22 @@ def sensor_step(
         lagged = state.lagged
     fault = state.fault
     drift = state.drift
+    floor = params.floor
     if fault is _NONE:
-        raw = encode_raw(lagged + params.noise_std * noise, params.lo, params.hi)
+        reading = lagged + params.noise_std * noise
+        if floor is not None and reading < floor:
+            reading = floor
+        raw = encode_raw(reading, params.lo, params.hi)
     elif fault is _WIRE_BREAK:
         raw = RAW_OVERFLOW
     elif fault is _STUCK:
         raw = state.stuck_raw
     else:  # DRIFT
         drift += params.drift_per_s * dt_s
-        raw = encode_raw(lagged + params.noise_std * noise + drift, params.lo, params.hi)
+        reading = lagged + params.noise_std * noise + drift
+        if floor is not None and reading < floor:
+            reading = floor
+        raw = encode_raw(reading, params.lo, params.hi)
     return _new(SensorState, (lagged, fault, state.stuck_raw, drift, raw))
 
 

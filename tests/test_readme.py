@@ -99,3 +99,11 @@ def test_password_minimum_and_command_wording() -> None:
     # command("reset") is a PlcHarness method, not something plc-runtime offers
     assert "`plc-runtime`'s `command(" not in README
     assert "`command(\"reset\")` of a `PlcHarness`" in README
+
+
+def test_engineering_units_sentence_matches_the_model() -> None:
+    """The README says which analog tags get EngineeringUnits; the model code decides it
+    (tests/comm/test_opcua_server.py checks the server against the same rule)."""
+    section = README.split("### Node ids and the tree")[1].split("### ")[0]
+    assert "`EngineeringUnits` only when the\n  tag declares a `unit`" in section
+    assert "A tag with a\n  range but no unit has no `EngineeringUnits` property" in section

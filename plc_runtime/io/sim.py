@@ -14,7 +14,7 @@ Tags (``Params.tags``; defaults are the names of the default project):
 name                   type          dir  meaning
 =====================  ============  ===  =============================================
 spray.pressure_pv      REAL bar      in   pressure reading, scaled from the raw word
-spray.flow_pv          REAL L/min    in   flow reading, scaled from the raw word
+spray.flow_pv          REAL L/min    in   flow reading, scaled from the raw word (>= 0)
 spray.pump_speed       REAL %        out  pump speed command
 io.pressure_raw        INT           in   transducer word, 0..27648, 32767 = wire break
 io.flow_raw            INT           in   flowmeter word, 0..27648, 32767 = wire break

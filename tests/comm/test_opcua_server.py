@@ -172,6 +172,18 @@ def test_unit_without_unece_code_and_non_analog_tags(
         assert client.run("read", f"ns=2;s={tag}/EURange")[1] == "BadNodeIdUnknown"
 
 
+def test_a_range_without_a_unit_has_eurange_and_no_engineering_units(
+    rs: RunningServer, client: ClientProcess
+) -> None:
+    """pid1.mode: range [0, 4], no unit (the README says so: EngineeringUnits only with a
+    declared unit)."""
+    login(client, rs)
+    assert client.run("attributes", "ns=2;s=pid1.mode")["type_definition"] == ANALOG_ITEM_TYPE
+    value, status, _src, _vt = client.run("read", "ns=2;s=pid1.mode/EURange")
+    assert (value, status) == ((0.0, 4.0), "Good")
+    assert client.run("read", "ns=2;s=pid1.mode/EngineeringUnits")[1] == "BadNodeIdUnknown"
+
+
 def test_programs_and_function_block_instances(rs: RunningServer, client: ClientProcess) -> None:
     login(client, rs)
     progs = {n: (nid, c) for n, nid, c in client.run("browse", "ns=2;s=/PLC/Programs")}

@@ -350,3 +350,15 @@ def test_method_arguments_are_checked(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="bypass opening"):
         drv.set_bypass(1.5)
     assert isinstance(drv.speed_profile, SpeedProfile)
+
+
+def test_flow_reading_stays_in_its_range_with_the_pump_off(tmp_path: Path) -> None:
+    """The default (noisy) flowmeter at zero flow: spray.flow_pv is never below 0 L/min,
+    the bottom of its range, and its raw word never below 0."""
+    with harness(tmp_path, SimDriver.Params()) as plc:
+        plc.write("op.pump_cmd", 0.0)
+        trend = plc.record(["spray.flow_pv", "io.flow_raw", "sim.flow_true"], seconds=3.0)
+        assert float(np.max(trend["sim.flow_true"])) == 0.0
+        assert float(np.min(trend["spray.flow_pv"])) == 0.0
+        assert float(np.min(trend["io.flow_raw"])) == 0
+        assert float(np.max(trend["spray.flow_pv"])) > 0.0  # noise still shows above zero

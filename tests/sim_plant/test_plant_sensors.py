@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -106,3 +107,36 @@ def test_default_flowmeter_and_bad_params() -> None:
         SensorParams(lo=5.0, hi=5.0)
     with pytest.raises(ValueError, match="noise_std"):
         SensorParams(noise_std=-1.0)
+
+
+def test_a_flowmeter_never_reads_below_zero_flow() -> None:
+    """At zero flow the noise cannot make a turbine meter read a negative flow: the reading
+    is max(0, noise), computed here sample by sample from the same seeded stream."""
+    noise, check = NoiseSource(3), NoiseSource(3)
+    state = SensorState(0.0)
+    raws = []
+    for _ in range(2000):
+        state = sensor_step(FLOWMETER, state, 0.0, noise.next(), 0.01)
+        n = check.next()
+        assert state.raw == round(max(0.0, FLOWMETER.noise_std * n) / 10.0 * RAW_NOMINAL)
+        raws.append(state.raw)
+    assert min(raws) == 0 and max(raws) > 0  # the floor held half the samples, not all
+    assert sum(r == 0 for r in raws) > 500
+    assert min(decode_raw(r, FLOWMETER.lo, FLOWMETER.hi) for r in raws) == 0.0
+    # a drifting flowmeter does not go below zero either
+    state = set_fault(SensorState(0.0), SensorFault.DRIFT)
+    state = sensor_step(replace(FLOWMETER, drift_per_s=-1.0), state, 0.0, 0.0, 1.0)
+    assert state.raw == 0
+
+
+def test_a_pressure_transducer_still_undershoots() -> None:
+    """No floor: its 4-20 mA signal goes below 4 mA, into the S7 undershoot range."""
+    noise = NoiseSource(3)
+    state = SensorState(0.0)
+    raws = []
+    for _ in range(500):
+        state = sensor_step(SensorParams(), state, 0.0, noise.next(), 0.01)
+        raws.append(state.raw)
+    assert min(raws) < 0
+    with pytest.raises(ValueError, match="floor"):
+        SensorParams(floor=math.nan)
