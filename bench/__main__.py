@@ -19,6 +19,7 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "load": ([], ["--seconds", "6", "--rounds", "1"]),
     "modbus": ([], ["--rounds", "2", "--seconds", "1"]),
     "opcua": ([], ["--reps", "10", "--seconds", "5"]),
+    "opcua_history": ([], ["--rounds", "2"]),
     "blocks": ([], []),
     "sim_speed": ([], []),
     "startup": ([], ["--runs", "2"]),
