@@ -255,6 +255,42 @@ def test_num_values_per_node_pages_with_continuation_points(client: ClientProces
     assert got == want  # every value once, in time order: no duplicate, no gap
 
 
+def test_backward_reads_page_newest_first(client: ClientProcess) -> None:
+    # only endTime and numValuesPerNode: back from the end (Part 11, 6.4.3.1)
+    got: list[float] = []
+    point: str | None = None
+    while True:
+        [(status, rows, point)] = client.run(
+            "history_pages", [SETPOINT], None, FILL_WINDOW[1], 700, [point]
+        )
+        assert status == "Good"
+        got.extend(v for v, _s, _t in rows)
+        if point is None:
+            break
+    # ... down to the first value of all: t.real_rw's initial 1.5, published at start
+    assert got == [_filled_value(i) for i in reversed(range(FILL_N))] + [1.5]
+
+
+def test_a_session_holds_at_most_ten_continuation_points(client: ClientProcess) -> None:
+    points = []
+    for _ in range(10):
+        [(status, _rows, point)] = client.run("history_pages", [SETPOINT], *FILL_WINDOW, 1)
+        assert status == "Good" and point is not None
+        points.append(point)
+    [(status, rows, point)] = client.run("history_pages", [SETPOINT], *FILL_WINDOW, 1)
+    assert (status, rows, point) == ("BadNoContinuationPoints", [], None)
+    # reading on with one frees it and hands out the next: still ten
+    [(status, rows, nxt)] = client.run("history_pages", [SETPOINT], *FILL_WINDOW, 1, [points[0]])
+    assert status == "Good" and rows[0][0] == _filled_value(1) and nxt is not None
+    released = client.run(
+        "history_pages", [SETPOINT] * 10, *FILL_WINDOW, 1, [nxt, *points[1:]], True
+    )
+    assert [r[0] for r in released] == ["Good"] * 10
+    [(status, _rows, point)] = client.run("history_pages", [SETPOINT], *FILL_WINDOW, 1)
+    assert status == "Good" and point is not None
+    client.run("history_pages", [SETPOINT], *FILL_WINDOW, 1, [point], True)
+
+
 def test_zero_values_per_node_still_pages_long_answers(client: ClientProcess) -> None:
     # numValuesPerNode 0 means "no maximum", but the server may answer in pieces (Part 11)
     [(status, rows, point)] = client.run("history_pages", [SETPOINT], *FILL_WINDOW, 0)
