@@ -27,12 +27,12 @@ from typing import Any
 
 from asyncua import Client, ua
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.comm.opcua import OpcuaServer
-from plc_runtime.comm.opcua_history import PAGE_MAX
-from plc_runtime.config import loads, with_overrides
-from plc_runtime.engine import ScanEngine
-from plc_runtime.runtime import CommThread
+from plc_runtime.comm.opcua.history import PAGE_MAX
+from plc_runtime.comm.opcua.server import OpcuaServer
+from plc_runtime.project.loader import loads, with_overrides
+from plc_runtime.runner.runtime import CommThread
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.engine import ScanEngine
 
 from .common import emit, machine
 

@@ -18,11 +18,11 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.comm.listen import ListenError
-from plc_runtime.comm.modbus import ModbusServer
-from plc_runtime.comm.opcua import OpcuaServer
+from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.comm.opcua.server import OpcuaServer
 from plc_runtime.project.loader import load, with_overrides
-from plc_runtime.scan.engine import ScanEngine
 from plc_runtime.runner.split import SplitRuntime
+from plc_runtime.scan.engine import ScanEngine
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = str(REPO / "hmi_tags.yaml")

@@ -93,7 +93,7 @@ def test_write_rejected_comes_from_plc_runtime_testing(tmp_path: Path) -> None:
 
 
 def test_password_minimum_and_command_wording() -> None:
-    from plc_runtime.comm.opcua_passwords import MIN_PASSWORD_LENGTH
+    from plc_runtime.comm.passwords import MIN_PASSWORD_LENGTH
 
     assert f"at least {MIN_PASSWORD_LENGTH} characters" in README
     # command("reset") is a PlcHarness method, not something plc-runtime offers
