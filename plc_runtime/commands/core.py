@@ -6,13 +6,16 @@ import argparse
 import json
 import logging
 import sys
+import urllib.parse
 from pathlib import Path
 from typing import Any
 
+from ..comm.listen import ListenError, check_free
 from ..image.tagtable import to_csv, to_markdown, to_table
 from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
 from ..project.schema import SCHEMA
+from . import port, positive_number, positive_seconds
 
 log = logging.getLogger("plc_runtime.cli")
 DEFAULT_CONFIG = "hmi_tags.yaml"
@@ -49,17 +52,18 @@ def load_or_report(path: str) -> PlcConfig | None:
 def register(sub: Any) -> None:
     p = sub.add_parser("run", help="run the project (engine, I/O, Modbus and OPC UA servers)")
     add_config_arg(p)
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_seconds, metavar="S", help="stop after S seconds")
     p.add_argument(
         "--virtual",
         action="store_true",
         help="run on the virtual clock (as fast as possible, or --speed X)",
     )
-    p.add_argument("--speed", type=float, metavar="X", help="with --virtual: X times real time")
+    p.add_argument("--speed", type=positive_number, metavar="X",
+                   help="with --virtual: X times real time")
     p.add_argument("--host", metavar="ADDR",
                    help="listen address of both servers (default from the project: 127.0.0.1)")
-    p.add_argument("--modbus-port", type=int, metavar="N", help="override comm.modbus.port")
-    p.add_argument("--opcua-port", type=int, metavar="N", help="override the OPC UA port")
+    p.add_argument("--modbus-port", type=port, metavar="N", help="override comm.modbus.port")
+    p.add_argument("--opcua-port", type=port, metavar="N", help="override the OPC UA port")
     p.add_argument("--no-comm", action="store_true", help="run without Modbus/OPC UA servers")
     p.add_argument("--in-process", action="store_true",
                    help="engine and comm servers in one process (default: separate processes "
@@ -105,6 +109,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             data_dir=Path(args.data_dir) if args.data_dir else None,
             modbus_port=args.modbus_port,
             opcua_port=args.opcua_port,
+            host=args.host,
         )
     except ValueError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
@@ -125,12 +130,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(issue, file=sys.stderr)
         return 2
     try:
+        check_free(_listen_addresses(cfg))
         if split:
             from ..runner.split import SplitRuntime
 
             SplitRuntime(cfg).run(args.duration)
         else:
             runtime.run(args.duration)
+    except ListenError as exc:  # a port in use: one line; the traceback only at DEBUG
+        print(exc, file=sys.stderr)
+        log.debug("could not listen", exc_info=True)
+        return 1
     except RetainNotSaved as exc:  # a clean stop that lost retained values is a failure
         log.error("stopped, but %s", exc)
         return 1
@@ -138,6 +148,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         log.error("cannot run: %s", exc)
         return 1
     return 0
+
+
+def _listen_addresses(cfg: PlcConfig) -> list[tuple[str, str, int, str]]:
+    out = []
+    if cfg.modbus.enabled:
+        out.append(("Modbus TCP", cfg.modbus.host, cfg.modbus.port, "--modbus-port"))
+    if cfg.opcua.enabled:
+        url = urllib.parse.urlparse(cfg.opcua.endpoint)
+        if url.port is not None:
+            out.append(("OPC UA", url.hostname or "127.0.0.1", url.port, "--opcua-port"))
+    return out
 
 
 def cmd_check(args: argparse.Namespace) -> int:
