@@ -23,19 +23,23 @@ programs:
     params:
       controller: fuzzy
       fuzzy:
-        kp0: 0.006            # = 1/(a K): proportional loop damping 0.5 (the paper's PID, ~16 %)
-        ki0: 0.01
-        kd0: 2.0e-6
-        ke: 5.0               # the paper's quantisation and scale factors
-        kec: 0.8
-        ku: 0.45
-        gain_scaling: relative
-        kp_scale: 0.3
-        ki_scale: 0.5
-        kd_scale: 6.5
-        derivative_on: measurement
+        # Base gains: the ideal PID of eq. (4) whose continuous closed loop has Table 2's
+        # PID figures (peak 5.809, peak time 0.04 s, first reach of 5 at 0.01889 s);
+        # rule and solver: plc_runtime/tuning/paper_pid.py. Shared by all three controllers.
+        kp0: 0.0027873
+        ki0: 0.16932
+        kd0: 3.0244e-5
+        derivative_on: error    # eq. (1): D of the error (the step's kick included)
         output_upper: .inf
         output_lower: -.inf
+        gain_scaling: relative  # dK = Ku * scale * d * K0, d on [-6, 6] from Table 1
+        ku: 0.45                # the paper's Ku
+        # The fuzzy factors: found by `plc-runtime tune fuzzy paper-a paper-b --write`
+        ke: 5.0
+        kec: 0.8
+        kp_scale: 1.0
+        ki_scale: 1.0
+        kd_scale: 1.0
       universe:               # vufuzzy: the E universe contracts near the setpoint
         e: {form: power, tau: 0.5, epsilon: 0.1}
 

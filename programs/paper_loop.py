@@ -9,7 +9,9 @@ one of three controllers, all the same FuzzyPID block with the same base gains:
 * ``fuzzy``: the paper's fuzzy self-tuning PID (Table 1 rules, Ke, Kec, Ku);
 * ``vufuzzy``: the same with variable universes (``universe``).
 
-So the three differ only in the gain adaptation: the comparison the paper makes. The
+So the three differ only in the gain adaptation: the comparison the paper makes. The base
+gains are the paper's PID by the rule of ``plc_runtime.tuning.paper_pid``; the fuzzy
+factors are found by ``plc-runtime tune fuzzy`` (``plc_runtime.tuning.search``). The
 gains in use and the fuzzy system's internals are written to tags for the CSV files.
 Project: ``programs/paper.yaml`` (a 0.5 ms task: the plant's lag is 3.7 ms).
 """
@@ -20,9 +22,15 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDParams
+from plc_runtime.blocks.fuzzy_pid import (
+    FuzzyPID,
+    FuzzyPIDInputs,
+    FuzzyPIDParams,
+    FuzzyPIDState,
+)
 from plc_runtime.blocks.fuzzy_vu import ContractionExpansion, VariableUniverse
 from plc_runtime.program import Program, ScanContext, TagBinder
+from plc_runtime.tuning.paper_pid import PAPER_PID
 
 __all__ = ["CONTROLLERS", "PaperLoop"]
 
@@ -30,12 +38,12 @@ CONTROLLERS = ("pid", "fuzzy", "vufuzzy")
 
 
 def _paper_fuzzy() -> FuzzyPIDParams:
-    # Kp0 = 1 / (a K) = 1 / (0.0037 * 43956) = 0.00615: the proportional loop
-    # K Kp0 / (s (a s + 1)) + 1 then has damping 0.5, the paper's ~16 % PID overshoot.
+    # The base gains of plc_runtime.tuning.paper_pid (Table 2's PID row) and the paper's
+    # Ke, Kec, Ku; the project file gives the tuned factors.
+    kp0, ki0, kd0 = PAPER_PID
     return FuzzyPIDParams(
-        kp0=0.006, ki0=0.01, kd0=2e-6, ke=5.0, kec=0.8, ku=0.45, gain_scaling="relative",
-        kp_scale=0.3, ki_scale=0.5, kd_scale=6.5, derivative_on="measurement",
-        output_upper=math.inf, output_lower=-math.inf,
+        kp0=kp0, ki0=ki0, kd0=kd0, ke=5.0, kec=0.8, ku=0.45, gain_scaling="relative",
+        derivative_on="error", output_upper=math.inf, output_lower=-math.inf,
     )
 
 
@@ -62,7 +70,10 @@ class PaperLoop(Program):
             block = replace(block, universe=p.universe)
         elif block.universe.active:  # pid and fuzzy: fixed universes, whatever was given
             block = replace(block, universe=VariableUniverse())
-        self.block = FuzzyPID(block)
+        # The loop was at rest before the run (r = y = 0, e = 0): the derivative history
+        # is primed with that, so the step at t = 0 gets the derivative kick of eq. (1)
+        # like any later step (paper-b's at 2 s), as the continuous PID has it.
+        self.block = FuzzyPID(block, FuzzyPIDState(primed=True))
         self.fuzzy_on = p.controller != "pid"
         self.r = io.real("paper.r")
         self.y = io.real("paper.y")
