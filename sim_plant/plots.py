@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PlotError", "plot_paper", "plot_spray"]
+__all__ = ["PlotError", "plot_paper", "plot_pareto", "plot_spray"]
 
 Columns = Mapping[str, np.ndarray]
 STYLE = {"pid": ("PID (fuzzy adaptation off)", "#d62728", "-"),
@@ -162,4 +162,43 @@ def plot_spray(cols: Columns, title: str, path: str | Path,
     fig.suptitle(textwrap.fill(title, 100), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_pareto(overshoot: np.ndarray, rise: np.ndarray, feasible: np.ndarray,
+                front: np.ndarray, path: str | Path, title: str,
+                marks: Mapping[str, tuple[float, float]], goal: float | None = None,
+                rise_limit: float | None = None) -> None:
+    """Overshoot (%) against rise time (s) of every evaluated candidate, the Pareto front
+    (indices ``front``), the candidates meeting every count (``feasible``) and named
+    points ``marks`` (label -> (rise, overshoot)), with the goal lines."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.2, 5.0))
+    ok = np.isfinite(overshoot) & np.isfinite(rise)
+    ax.scatter(rise[ok & ~feasible] * 1e3, overshoot[ok & ~feasible], s=2, c="#bbbbbb",
+               label="candidates", rasterized=True)
+    if feasible.any():
+        ax.scatter(rise[feasible] * 1e3, overshoot[feasible], s=4, c="#1f77b4",
+                   label="meeting every count")
+    if front.size:
+        ax.plot(rise[front] * 1e3, overshoot[front], "-o", ms=3, c="#ff7f0e",
+                label="Pareto front (overshoot vs rise)")
+    for (label, (r, o)), color in zip(marks.items(), ("#d62728", "#2ca02c", "#9467bd"),
+                                      strict=False):
+        ax.plot([r * 1e3], [o], "*", ms=14, c=color, label=label)
+    if goal is not None:
+        ax.axhline(goal, ls=":", c="k", lw=1)
+    if rise_limit is not None:
+        ax.axvline(rise_limit * 1e3, ls=":", c="k", lw=1)
+    ax.set_xlabel("rise time 10-90 % (ms)")
+    ax.set_ylabel("overshoot (% of the step)")
+    finite = overshoot[ok]
+    if finite.size:
+        ax.set_ylim(0, min(float(np.percentile(finite, 95)) * 1.1 + 1, 60))
+        ax.set_xlim(0, float(np.percentile(rise[ok], 95)) * 1e3 * 1.1)
+    ax.set_title("\n".join(textwrap.wrap(title, 70)), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -22,9 +22,9 @@ paper-a:
             paper.ec_q, paper.alpha_e]
   goals:
     overshoot_pct: {max: 5.0, controllers: [fuzzy, vufuzzy]}
-  paper:   # Table 2 (peak, peak time, "rest time", final value)
-    pid: {peak: 5.809, peak_time_s: 0.04, final: 5.0}
-    fuzzy: {peak: 5.538, peak_time_s: 0.03, final: 5.0}
+  paper:   # Table 2 (peak, peak time, "rest time": the first reach of the final value)
+    pid: {peak: 5.809, peak_time_s: 0.04, rest_time_s: 0.01889, final: 5.0}
+    fuzzy: {peak: 5.538, peak_time_s: 0.03, rest_time_s: 0.0168, final: 5.0}
 
 paper-b:
   description: >-
@@ -43,9 +43,9 @@ paper-b:
   goals:
     overshoot_pct: {max: 3.5, controllers: [fuzzy, vufuzzy]}
     overshoot_paper_pct: {max: 3.5, controllers: [fuzzy, vufuzzy]}
-  paper:   # Table 3; peak times are absolute (the second step is at 2 s)
-    pid: {peak: 16.618, peak_time_s: 0.04, final: 15.0}
-    fuzzy: {peak: 16.076, peak_time_s: 0.03, final: 15.0}
+  paper:   # Table 3 (its times 2.04 / 2.018 s and 2.03 / 2.016 s, here from the step at 2 s)
+    pid: {peak: 16.618, peak_time_s: 0.04, rest_time_s: 0.018, final: 15.0}
+    fuzzy: {peak: 16.076, peak_time_s: 0.03, rest_time_s: 0.016, final: 15.0}
 
 flow-step:
   description: >-

@@ -5,25 +5,33 @@ discretisation and the same expressions as ``FuzzyPID.advance`` (so the numbers 
 with the scalar block to rounding; the tests check it on random sequences). Every
 instance may have its own parameters, but they must share one knowledge base (rules,
 memberships, output points), so one query table serves all.
+
+For a search over many candidate controllers (``plc_runtime.tuning``):
+``FuzzyPIDBank.candidates(base, ke=array, ...)`` builds N instances of one parameter set
+whose numeric factors vary, without N parameter objects, and ``step_auto`` is the
+automatic-mode step alone (fuzzy on, finite inputs, no manual or reset), in place and
+returning only the output: the same expressions, a fraction of the work.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import numpy.typing as npt
 
+from .fuzzy_infer import KnowledgeBase
 from .fuzzy_pid import (
     FuzzyConfigError,
     FuzzyPIDInputError,
     FuzzyPIDParams,
     FuzzyPIDState,
     _resolve,
+    _Resolved,
 )
-from .fuzzy_table import lookup_array, query_table
+from .fuzzy_table import lookup_array, lookup_flat, query_table
 from .fuzzy_vu import ContractionExpansion, alpha_array
 
 F = npt.NDArray[np.float64]
@@ -41,9 +49,10 @@ class FuzzyPIDBankState:
     primed: B
 
     @classmethod
-    def initial(cls, n: int) -> FuzzyPIDBankState:
+    def initial(cls, n: int, primed: bool = False) -> FuzzyPIDBankState:
+        """At rest; ``primed``: with a derivative history of x = 0 (FuzzyPIDState(primed=True))."""
         z = np.zeros(n)
-        return cls(z, z.copy(), z.copy(), z.copy(), np.zeros(n, dtype=bool))
+        return cls(z, z.copy(), z.copy(), z.copy(), np.full(n, primed, dtype=bool))
 
     def instance(self, i: int) -> FuzzyPIDState:
         return FuzzyPIDState(float(self.integral[i]), float(self.prev_x[i]),
@@ -111,31 +120,120 @@ class FuzzyPIDBank:
             raise FuzzyConfigError(
                 "all instances of a bank must share rules, memberships and output_points"
             )
-        self.params = tuple(plist)
+        self._params: tuple[FuzzyPIDParams, ...] | None = tuple(plist)
+        self._base = plist[0]
+        self._varied: dict[str, F] = {}
+        self._setup(kb, [_resolve(p) for p in plist])
+
+    @classmethod
+    def candidates(cls, base: FuzzyPIDParams, **columns: npt.ArrayLike) -> FuzzyPIDBank:
+        """N instances of ``base`` whose factors ``columns`` vary, one array element each.
+
+        Columns: any of CANDIDATE_COLUMNS (numbers, all of one length N), and
+        ``rule_error`` (an array of "sp_minus_pv" / "pv_minus_sp"). Each instance is
+        ``instance_params(i)``, i.e. ``base`` with its own values; the values are checked
+        as FuzzyPIDParams checks them (finite, >= 0; ke, kec > 0).
+        """
+        unknown = set(columns) - set(CANDIDATE_COLUMNS) - {"rule_error"}
+        if unknown:
+            raise FuzzyConfigError(f"no candidate column {', '.join(sorted(unknown))}; use "
+                                   f"{', '.join(CANDIDATE_COLUMNS)} or rule_error")
+        if not columns:
+            raise FuzzyConfigError("give at least one column (or use FuzzyPIDBank(base, n))")
+        varied: dict[str, F] = {}
+        for name, col in columns.items():
+            if name == "rule_error":
+                arr = np.asarray(col)
+                bad = ~np.isin(arr, ("sp_minus_pv", "pv_minus_sp"))
+                if bad.any():
+                    raise FuzzyConfigError("rule_error values are 'sp_minus_pv' or "
+                                           "'pv_minus_sp'")
+                varied[name] = np.where(arr == "pv_minus_sp", -1.0, 1.0)
+                continue
+            a = np.asarray(col, dtype=float)
+            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0.0):
+                raise FuzzyConfigError(f"{name}: give a 1-D array of finite numbers >= 0")
+            if name in ("ke", "kec") and np.any(a == 0.0):
+                raise FuzzyConfigError(f"{name} must be > 0 (it maps onto [-6, 6])")
+            varied[name] = a
+        sizes = {v.size for v in varied.values()}
+        if len(sizes) != 1 or 0 in sizes:
+            raise FuzzyConfigError("every column must have the same length >= 1")
+        n = sizes.pop()
+        if (base.ti_s is not None or base.td_s is not None) and (
+                {"kp0", "ki0", "kd0"} & set(varied)):
+            raise FuzzyConfigError("vary kp0/ki0/kd0 only on a base given by ki0/kd0")
+        bank = cls.__new__(cls)
+        bank._params = None
+        bank._base = base
+        bank._varied = varied
+        r = _resolve(base)
+        rs = [r]
+        bank._setup(base.knowledge_base(), rs, n)
+        for name in ("kp0", "ki0", "kd0", "ke", "kec"):
+            if name in varied:
+                setattr(bank, f"_{name}", varied[name].copy())
+        if "rule_error" in varied:
+            bank._rule_sign = varied["rule_error"].copy()
+        if {"ku", "kp_scale", "ki_scale", "kd_scale"} & set(varied):
+            ku = varied.get("ku", np.full(n, base.ku))
+            bank._su = np.stack([ku * varied.get(f"k{g}_scale", np.full(n, getattr(
+                base, f"k{g}_scale"))) for g in "pid"])
+        if "tracking_time_s" not in varied and base.tracking_time_s is None and (
+                {"kp0", "ki0"} & set(varied)):
+            with np.errstate(divide="ignore"):
+                bank._tt = np.where(bank._ki0 > 0.0, bank._kp0 / bank._ki0, np.inf)
+        bank.state = FuzzyPIDBankState.initial(n)
+        return bank
+
+    def instance_params(self, i: int) -> FuzzyPIDParams:
+        """The FuzzyPIDParams of instance ``i`` (for a scalar re-run of one candidate)."""
+        if self._params is not None:
+            return self._params[i]
+        values: dict[str, object] = {}
+        for name, col in self._varied.items():
+            if name == "rule_error":
+                values[name] = "pv_minus_sp" if col[i] < 0 else "sp_minus_pv"
+            else:
+                values[name] = float(col[i])
+        return replace(self._base, **values)  # type: ignore[arg-type]
+
+    @property
+    def params(self) -> tuple[FuzzyPIDParams, ...]:
+        if self._params is None:
+            self._params = tuple(self.instance_params(i) for i in range(self.n))
+        return self._params
+
+    def _setup(self, kb: KnowledgeBase, rs: list[_Resolved], n: int | None = None) -> None:
+        self._n = len(rs) if n is None else n
         self.table = query_table(kb)
-        rs = [_resolve(p) for p in plist]
+        size = self._n
 
         def col(name: str) -> F:
-            return np.array([getattr(r, name) for r in rs], dtype=float)
+            return np.broadcast_to(np.array([getattr(r, name) for r in rs], dtype=float),
+                                   (size,)).copy()
+
+        def flags(test: Callable[[_Resolved], bool]) -> B:
+            return np.broadcast_to(np.array([test(r) for r in rs]), (size,)).copy()
 
         self._kp0, self._ki0, self._kd0 = col("kp0"), col("ki0"), col("kd0")
         self._sign, self._ke, self._kec = col("sign"), col("ke"), col("kec")
         self._rule_sign = col("rule_sign")
-        self._on_error = np.array([r.on_error for r in rs])
-        self._relative = np.array([r.relative for r in rs])
-        self._su = np.array([r.su for r in rs]).T  # (3, N)
+        self._on_error = flags(lambda r: r.on_error)
+        self._relative = flags(lambda r: r.relative)
+        self._su = np.broadcast_to(np.array([r.su for r in rs]).T, (3, size)).copy()
         self._lo, self._hi, self._tt, self._tf = col("lo"), col("hi"), col("tt"), col("tf")
-        self._clamp = np.array([r.aw == "clamping" for r in rs])
-        self._back = np.array([r.aw == "back_calculation" for r in rs])
-        self._alpha_e = _Alpha([r.vu_e for r in rs])
-        self._alpha_ec = _Alpha([r.vu_ec for r in rs])
-        self._beta_e = np.array([r.beta_mode == "e" for r in rs])
-        self._beta_eec = np.array([r.beta_mode == "e_ec" for r in rs])
-        self.state = FuzzyPIDBankState.initial(len(plist))
+        self._clamp = flags(lambda r: r.aw == "clamping")
+        self._back = flags(lambda r: r.aw == "back_calculation")
+        self._alpha_e = _Alpha([r.vu_e for r in rs] * (size if len(rs) == 1 else 1))
+        self._alpha_ec = _Alpha([r.vu_ec for r in rs] * (size if len(rs) == 1 else 1))
+        self._beta_e = flags(lambda r: r.beta_mode == "e")
+        self._beta_eec = flags(lambda r: r.beta_mode == "e_ec")
+        self.state = FuzzyPIDBankState.initial(size)
 
     @property
     def n(self) -> int:
-        return len(self.params)
+        return self._n
 
     def step(self, setpoint: npt.ArrayLike, pv: npt.ArrayLike, dt: float, *,
              manual_enable: npt.ArrayLike = False, manual_value: npt.ArrayLike = 0.0,
@@ -235,5 +333,69 @@ class FuzzyPIDBank:
         )
         return new, out
 
+
+    def step_auto(self, setpoint: F | float, pv: F, dt: float) -> F:
+        """The automatic-mode step of every instance, fuzzy adaptation on: ``advance``'s
+        expressions in the same order, in place on ``self.state``; returns the output.
+
+        For searches over candidates: the inputs must be finite, and there is no manual,
+        reset or invalid-input handling (use ``step`` for those). The returned array is
+        the new ``state.output``.
+        """
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise FuzzyPIDInputError(f"dt is {dt}; a step needs a finite dt > 0 seconds")
+        st = self.state
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = self._sign * (setpoint - pv)
+            x = e if self._on_error.all() else np.where(self._on_error, e, -self._sign * pv)
+            if st.primed.all():
+                rate = (self._tf * st.rate + (x - st.prev_x)) / (self._tf + dt)
+            else:
+                rate = np.where(st.primed, (self._tf * st.rate + (x - st.prev_x))
+                                / (self._tf + dt), 0.0)
+            xe = self._rule_sign * self._ke * e
+            xec = self._rule_sign * self._kec * rate
+            if self._alpha_e.on.any() or self._alpha_ec.on.any():
+                a_e = self._alpha_e(xe)
+                a_ec = self._alpha_ec(xec)
+                xe = xe / a_e
+                xec = xec / a_ec
+                beta = np.where(self._beta_e, a_e, np.where(self._beta_eec, a_e * a_ec, 1.0))
+                su = self._su * beta
+            else:
+                su = self._su  # β = 1 and α = 1: su·1 and x/1 are the same floats
+            d = lookup_flat(self.table, xe, xec)  # clips to [-6, 6] as the block does
+            f = su * d
+            if self._relative.all():
+                f[0] *= self._kp0
+                f[1] *= self._ki0
+                f[2] *= self._kd0
+            elif self._relative.any():
+                f = np.where(self._relative, f * np.stack([self._kp0, self._ki0, self._kd0]), f)
+            kp = np.maximum(self._kp0 + f[0], 0.0)
+            ki = np.maximum(self._ki0 + f[1], 0.0)
+            kd = np.maximum(self._kd0 + f[2], 0.0)
+            p_term = kp * e
+            d_term = kd * rate
+            inc = ki * e * dt
+            integral = st.integral + inc
+            v = p_term + integral + d_term
+            lo, hi = self._lo, self._hi
+            if self._clamp.any():
+                hold = self._clamp & (((v > hi) & (inc > 0.0)) | ((v < lo) & (inc < 0.0)))
+                if hold.any():
+                    integral = np.where(hold, st.integral, integral)
+                    v = np.where(hold, p_term + integral + d_term, v)
+            u = np.minimum(np.maximum(v, lo), hi)
+            if self._back.any():
+                integral = np.where(self._back, integral + np.minimum(1.0, dt / self._tt)
+                                    * (u - v), integral)
+        primed = st.primed if st.primed.all() else np.ones(self.n, dtype=bool)
+        self.state = FuzzyPIDBankState(integral, x, rate, u, primed)
+        return u
+
+# Factors a candidate bank may vary per instance (FuzzyPIDBank.candidates).
+CANDIDATE_COLUMNS = ("kp0", "ki0", "kd0", "ke", "kec", "ku", "kp_scale", "ki_scale",
+                     "kd_scale")
 
 BANK_OUTPUT_FIELDS = tuple(f.name for f in fields(FuzzyPIDBankOutputs))

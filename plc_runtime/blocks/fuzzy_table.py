@@ -54,11 +54,21 @@ class QueryTable:
     coarse_flat: memoryview = field(init=False, repr=False)
     fine_flat: memoryview = field(init=False, repr=False)
     map_flat: memoryview = field(init=False, repr=False)
+    # The array path: a row per cell of either level holding its four corners' three gains
+    # (corner 00, 10, 01, 11, each ΔKp ΔKi ΔKd); coarse cell (i, j) at row i (n-1) + j,
+    # fine cell (c, a, b) at (n-1)² + c m² + a m + b. One gather per point reads them all.
+    cells: FloatArray = field(init=False, repr=False)
+    map_flat_array: npt.NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coarse_flat", self.coarse.ravel().data)
         object.__setattr__(self, "fine_flat", self.fine.ravel().data)
         object.__setattr__(self, "map_flat", self.cell_map.ravel().data)
+        cells = np.ascontiguousarray(np.concatenate([_corners(self.coarse), *(
+            _corners(f) for f in self.fine)]))
+        cells.setflags(write=False)
+        object.__setattr__(self, "cells", cells)
+        object.__setattr__(self, "map_flat_array", self.cell_map.ravel())
 
     @property
     def refined_cells(self) -> int:
@@ -67,6 +77,12 @@ class QueryTable:
     @property
     def nbytes(self) -> int:
         return int(self.coarse.nbytes + self.fine.nbytes + self.cell_map.nbytes)
+
+
+def _corners(grid: FloatArray) -> FloatArray:
+    """(cells, 12): for each cell of a (3, p, q) node grid its corners 00, 10, 01, 11."""
+    c = [grid[:, :-1, :-1], grid[:, 1:, :-1], grid[:, :-1, 1:], grid[:, 1:, 1:]]
+    return np.concatenate([x.reshape(3, -1).T for x in c], axis=1)
 
 
 def _span(v: FloatArray) -> FloatArray:
@@ -145,38 +161,43 @@ def lookup(table: QueryTable, e_q: float, ec_q: float) -> tuple[float, float, fl
 
 def lookup_array(table: QueryTable, e_q: npt.ArrayLike, ec_q: npt.ArrayLike) -> FloatArray:
     """``lookup`` over numpy arrays: returns shape (3, *broadcast shape)."""
-    n1 = table.n - 1
+    u, v = np.broadcast_arrays(np.asarray(e_q, float), np.asarray(ec_q, float))
+    shape = u.shape
+    return lookup_flat(table, u.ravel(), v.ravel()).reshape((3, *shape))
+
+
+def lookup_flat(table: QueryTable, e_q: FloatArray, ec_q: FloatArray) -> FloatArray:
+    """``lookup`` over 1-D arrays: shape (3, N), rows ΔKp, ΔKi, ΔKd.
+
+    The same expressions as ``lookup`` in the same order (the same floats); one gather of
+    cell rows (``QueryTable.cells``) per point.
+    """
+    n, m = table.n, table.m
+    n1 = n - 1
     h = 2.0 * UNIVERSE / n1
-    u = (np.clip(np.asarray(e_q, float), -UNIVERSE, UNIVERSE) + UNIVERSE) / h
-    v = (np.clip(np.asarray(ec_q, float), -UNIVERSE, UNIVERSE) + UNIVERSE) / h
-    u, v = np.broadcast_arrays(u, v)
+    u = (np.minimum(np.maximum(e_q, -UNIVERSE), UNIVERSE) + UNIVERSE) / h
+    v = (np.minimum(np.maximum(ec_q, -UNIVERSE), UNIVERSE) + UNIVERSE) / h
     i = np.minimum(u.astype(np.int64), n1 - 1)
     j = np.minimum(v.astype(np.int64), n1 - 1)
     fu = u - i
     fv = v - j
-    c = table.cell_map[i, j]
-    refined = c >= 0
-    m = table.m
-    fu_f = fu * m
-    fv_f = fv * m
-    a = np.minimum(fu_f.astype(np.int64), m - 1)
-    b = np.minimum(fv_f.astype(np.int64), m - 1)
-    fu = np.where(refined, fu_f - a, fu)
-    fv = np.where(refined, fv_f - b, fv)
-    w00 = (1.0 - fu) * (1.0 - fv)
-    w10 = fu * (1.0 - fv)
-    w01 = (1.0 - fu) * fv
-    w11 = fu * fv
-    out = np.empty((3, *u.shape))
-    cc = np.maximum(c, 0)
+    row = i * n1 + j
+    c = table.map_flat_array.take(row)
+    r = np.flatnonzero(c >= 0)
+    if r.size:
+        fu_f = fu[r] * m
+        fv_f = fv[r] * m
+        a = np.minimum(fu_f.astype(np.int64), m - 1)
+        b = np.minimum(fv_f.astype(np.int64), m - 1)
+        fu[r] = fu_f - a
+        fv[r] = fv_f - b
+        row[r] = n1 * n1 + c[r] * (m * m) + a * m + b
+    gu = 1.0 - fu
+    gv = 1.0 - fv
+    w00, w10, w01, w11 = gu * gv, fu * gv, gu * fv, fu * fv
+    corners = table.cells.take(row, axis=0).T  # (12, N), strided rows
+    out = np.empty((3, u.size))
     for g in range(3):
-        t = table.coarse[g]
-        coarse = w00 * t[i, j] + w10 * t[i + 1, j] + w01 * t[i, j + 1] + w11 * t[i + 1, j + 1]
-        if table.fine.shape[0]:
-            f = table.fine[:, g]
-            fine = (w00 * f[cc, a, b] + w10 * f[cc, a + 1, b] + w01 * f[cc, a, b + 1]
-                    + w11 * f[cc, a + 1, b + 1])
-            out[g] = np.where(refined, fine, coarse)
-        else:
-            out[g] = coarse
+        out[g] = (w00 * corners[g] + w10 * corners[3 + g] + w01 * corners[6 + g]
+                  + w11 * corners[9 + g])
     return out

@@ -9,6 +9,8 @@ columns ``t,setpoint,pv,u`` and then the run's other signals), a PNG per scenari
 
 from __future__ import annotations
 
+import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +21,8 @@ import numpy as np
 from sim_plant.plots import plot_paper, plot_spray
 from sim_plant.scenarios import Scenario, load_scenarios
 
-from .scenario import ScenarioRun, run_scenario
+from ..project import load
+from .scenario import ScenarioRun, paper_project, run_scenario
 
 __all__ = ["PAPER_SCENARIOS", "SPRAY_SCENARIOS", "Report", "paper_report"]
 
@@ -38,6 +41,8 @@ class Report:
     paper: dict[str, dict[str, ScenarioRun]] = field(default_factory=dict)
     spray: dict[str, ScenarioRun] = field(default_factory=dict)
     files: list[Path] = field(default_factory=list)
+    params: Any = None  # the paper loop's PaperLoop.Params
+    tune: dict[str, Any] | None = None  # tune.json beside the report, if there is one
 
     @property
     def goals_met(self) -> bool:
@@ -45,14 +50,43 @@ class Report:
         return all(r.passed for r in runs) and all(self.comparisons().values())
 
     def comparisons(self) -> dict[str, bool]:
-        """Cross-controller goals: the fuzzy PID overshoots less than the PID (same gains)."""
+        """Cross-controller goals (issue 18): each fuzzy PID against the PID with the same
+        base gains, on peak time, rise time, 2 % settling and IAE (each <= the PID's)."""
         out = {}
         for name, runs in self.paper.items():
-            if "pid" in runs and "fuzzy" in runs:
-                out[f"{name}: fuzzy overshoot below the PID's"] = (
-                    runs["fuzzy"].metrics["overshoot_pct"] < runs["pid"].metrics["overshoot_pct"]
-                )
+            if "pid" not in runs:
+                continue
+            pid = runs["pid"].metrics
+            for ctrl in ("fuzzy", "vufuzzy"):
+                if ctrl not in runs:
+                    continue
+                m = runs[ctrl].metrics
+                for key in COUNTS:
+                    ok = m[key] is not None and pid[key] is not None and m[key] <= pid[key]
+                    out[f"{name}: {NAMES[ctrl]}: {key} <= the PID's"] = ok
         return out
+
+
+COUNTS = ("peak_time_s", "rise_time_s", "settling_time_s", "iae")
+
+
+def first_reach(run: ScenarioRun) -> float | None:
+    """Time from the step until the output first reaches the final value (the paper's
+    "rest time"), interpolated; None if it never does."""
+    m = run.scenario.measure
+    t, y = run.data["t"], run.data[m.pv]
+    t_step = m.t_step or 0.0
+    k = t >= t_step
+    t, y = t[k], y[k]
+    y0, yf = float(y[0]), float(run.data[m.setpoint][-1])
+    z = (y - y0) * (1.0 if yf >= y0 else -1.0)
+    level = abs(yf - y0)
+    above = np.nonzero(z >= level)[0]
+    if above.size == 0 or above[0] == 0:
+        return None
+    j = int(above[0])
+    return float(t[j - 1] + (t[j] - t[j - 1]) * (level - z[j - 1]) / (z[j] - z[j - 1])
+                 - t_step)
 
 
 def _events(sc: Scenario) -> list[tuple[float, str]]:
@@ -67,6 +101,10 @@ def paper_report(out_dir: str | Path, spray_config: str | Path | None = None,
     out.mkdir(parents=True, exist_ok=True)
     scenarios = load_scenarios()
     rep = Report(out)
+    rep.params = load(paper_config or paper_project()).programs[0].params
+    tune_json = out / "tune.json"
+    if tune_json.is_file():
+        rep.tune = json.loads(tune_json.read_text(encoding="utf-8"))
     for name in PAPER_SCENARIOS:
         sc = scenarios[name]
         runs: dict[str, ScenarioRun] = {}
@@ -140,8 +178,10 @@ def _paper_table(name: str, runs: dict[str, ScenarioRun]) -> str:
     rows = []
     for ctrl, run in runs.items():
         m = run.metrics
+        reach = first_reach(run)
         rows.append([
             f"ours: {NAMES[ctrl]}", _f(m["peak"]), _f(t_step + m["peak_time_s"], 4),
+            _f(None if reach is None else t_step + reach, 4),
             _f(m["overshoot_pct"], 2), _f(m["overshoot_paper_pct"], 2),
             _f(m["rise_time_s"], 4), _f(m["settling_time_s"], 4), _f(m["iae"], 4),
             _f(m["itae"], 5), _f(m["steady_state_error"], 4),
@@ -152,15 +192,41 @@ def _paper_table(name: str, runs: dict[str, ScenarioRun]) -> str:
             continue
         y0 = 5.0 if name == "paper-b" else 0.0
         final, peak = p["final"], p["peak"]
+        rest = p.get("rest_time_s")
         rows.append([
             f"paper: {NAMES[ctrl]}", _f(peak), _f(t_step + p["peak_time_s"], 2),
+            _f(None if rest is None else t_step + rest, 4),
             _f(100 * (peak - final) / (final - y0), 2), _f(100 * (peak - final) / final, 2),
             "-", "-", "-", "-", "-",
         ])
-    head = ["run", "peak", "peak time (s)", "overshoot % (of the step)",
+    head = ["run", "peak", "peak time (s)", "first reach of the final value (s; paper: "
+            "\"rest time\")", "overshoot % (of the step)",
             "overshoot % (paper: of the final value)", "rise 10-90 % (s)",
             "settling 2 % (s)", "IAE", "ITAE", "steady-state error"]
     return _table(head, rows)
+
+
+def _factor_table(rep: Report) -> str:
+    p = rep.params
+    if p is None:
+        return ""
+    fz = p.fuzzy
+    ku = fz.ku
+    rows = [
+        ["Kp0, Ki0 (1/s), Kd0 (s)", f"{fz.kp0:.5g}, {fz.base_gains()[1]:.5g}, "
+         f"{fz.base_gains()[2]:.5g}", "the PID rule (`plc_runtime/tuning/paper_pid.py`)"],
+        ["Ke (1/unit of e)", f"{fz.ke:.4g}", "paper: 5"],
+        ["Kec (s/unit of e)", f"{fz.kec:.4g}", "paper: 0.8"],
+        ["Ku", f"{ku:.4g}", "paper: 0.45 (kept)"],
+        ["scale of dKp, dKi, dKd (times Ku, relative to the base gain)",
+         f"{fz.kp_scale:.4g}, {fz.ki_scale:.4g}, {fz.kd_scale:.4g}", "-"],
+        ["rules read the error as", fz.rule_error.replace("_", " "),
+         "paper: sp minus pv (e = SP - PV)"],
+        ["variable universe of E (vufuzzy)",
+         f"alpha(x) = (|x|/{p.universe.e.span:g})^{p.universe.e.tau:g} + "
+         f"{p.universe.e.epsilon:g}", "-"],
+    ]
+    return _table(["factor", "value", "paper / origin"], rows)
 
 
 def _goal_rows(rep: Report) -> list[list[str]]:
@@ -168,12 +234,16 @@ def _goal_rows(rep: Report) -> list[list[str]]:
     for name, runs in rep.paper.items():
         for ctrl, run in runs.items():
             for g, v, ok in run.goals:
-                rows.append([name, NAMES[ctrl], g.metric, g.text(), _f(v, 2),
+                rows.append([name, NAMES[ctrl], g.metric, g.text(), _f(v, 4),
                              "met" if ok else "**not met**"])
-    for text, ok in rep.comparisons().items():
-        scen, what = text.split(": ", 1)
-        rows.append([scen, "fuzzy vs PID", what, "fuzzy < PID", "",
-                     "met" if ok else "**not met**"])
+        pid = runs.get("pid")
+        for ctrl in ("fuzzy", "vufuzzy"):
+            if pid is None or ctrl not in runs:
+                continue
+            for key in COUNTS:
+                ok = rep.comparisons()[f"{name}: {NAMES[ctrl]}: {key} <= the PID's"]
+                rows.append([name, NAMES[ctrl], key, f"<= PID's {_f(pid.metrics[key], 4)}",
+                             _f(runs[ctrl].metrics[key], 4), "met" if ok else "**not met**"])
     for name, run in rep.spray.items():
         for g, v, ok in run.goals:
             rows.append([name, "cascade", g.metric, g.text(), _f(v, 3),
@@ -183,20 +253,15 @@ def _goal_rows(rep: Report) -> list[list[str]]:
 
 def render(rep: Report) -> str:
     """``report.md`` of a finished report."""
-    parts = [HEADER]
+    parts = [HEADER, _factor_table(rep), "\n", _tune_text(rep)]
     for name, runs in rep.paper.items():
         sc = next(iter(runs.values())).scenario
         parts.append(f"### {name}\n\n{sc.description}.\n\n")
         parts.append(_paper_table(name, runs))
         parts.append(f"\n![{name}]({name}.png)\n\n")
-    if all(n in rep.paper for n in PAPER_SCENARIOS):
-        a, b = rep.paper["paper-a"], rep.paper["paper-b"]
-        parts.append(PAPER_NOTES.format(
-            pid=a["pid"].metrics["overshoot_pct"], fz_a=a["fuzzy"].metrics["overshoot_pct"],
-            fz_b=b["fuzzy"].metrics["overshoot_pct"],
-            fz_b_paper=b["fuzzy"].metrics["overshoot_paper_pct"],
-            vu_a=a["vufuzzy"].metrics["overshoot_pct"],
-            vu_b=b["vufuzzy"].metrics["overshoot_pct"]))
+    if all(n in rep.paper and "pid" in rep.paper[n] and "fuzzy" in rep.paper[n]
+           for n in PAPER_SCENARIOS):
+        parts.append(agreement(rep))
     parts.append("## Control goals\n\n")
     parts.append(_table(["scenario", "controller", "metric", "goal", "ours", ""],
                         _goal_rows(rep)))
@@ -214,6 +279,80 @@ def render(rep: Report) -> str:
     return "".join(parts)
 
 
+def _tune_text(rep: Report) -> str:
+    t = rep.tune
+    if not t:
+        return ("The fuzzy factors come from `plc-runtime tune fuzzy paper-a paper-b "
+                "--write`; run it with `--out` and `--json` into this folder (as "
+                "`tune.json`) to have its search summarised here.\n\n")
+    front = t.get("pareto_front", [])
+    scen = " and ".join(t["scenarios"])
+    text = (f"**How the factors were found.** `plc-runtime tune fuzzy {' '.join(t['scenarios'])}"
+            f"` ran scipy's differential evolution over batch simulations of {scen}: "
+            f"{t['candidates']} candidates in {t['generations'] + 1} generations, "
+            f"{t['seconds']:.0f} s ({t['candidates_per_minute']} candidates per minute on a "
+            f"shared 2-core machine); {t['feasible']} of them meet every count on {scen}. "
+            "The best by the score (`plc_runtime/tuning/search.py`) was written into "
+            "`programs/paper.yaml`. ")
+    if t.get("best_meets_every_count"):
+        text += "It meets every count.\n\n"
+    else:
+        text += ("**No candidate met every count**; the best score is committed, and the "
+                 "Pareto front below shows the trade-off.\n\n")
+    for name in t["scenarios"]:
+        if (rep.out_dir / f"pareto_{name}.png").is_file():
+            text += f"![Pareto front, {name}](pareto_{name}.png)\n\n"
+    if front:
+        text += (f"The front of overshoot against rise time on {t['scenarios'][0]} has "
+                 f"{len(front)} points, from {front[0]['rise_time_s'] * 1e3:.2f} ms at "
+                 f"{front[0]['overshoot_pct']:.1f} % to {front[-1]['rise_time_s'] * 1e3:.2f}"
+                 f" ms at {front[-1]['overshoot_pct']:.2f} %.\n\n")
+    return text
+
+
+def agreement(rep: Report) -> str:
+    """Where ours agrees with the paper and where it does not, from the numbers."""
+    a, b = rep.paper["paper-a"], rep.paper["paper-b"]
+    pa, fa = a["pid"].metrics, a["fuzzy"].metrics
+    pb, fb = b["pid"].metrics, b["fuzzy"].metrics
+    reach = first_reach(a["pid"])
+    counts = rep.comparisons()
+    fz_all = all(v for k, v in counts.items() if ": fuzzy PID: " in k)
+    goals = all(ok for r in (a["fuzzy"], b["fuzzy"]) for _g, _v, ok in r.goals)
+    lines = [
+        "**Where ours agrees with the paper, and where not.** ",
+        f"Our PID gives Table 2's PID row: peak {pa['peak']:.3f} (paper 5.809, "
+        f"{100 * (pa['peak'] / 5.809 - 1):+.2f} %) at {pa['peak_time_s']:.4f} s (paper 0.04 s), "
+        f"first reach of 5 at {reach if reach is not None else math.nan:.4f} s (paper's "
+        f"\"rest time\" 0.01889 s), and Table 3's: {pb['peak']:.3f} at "
+        f"{2 + pb['peak_time_s']:.4f} s (paper 16.618 at 2.04 s); the small differences are "
+        "the 0.5 ms sampling of the continuous loop the gains were solved on. ",
+        f"Our fuzzy PID on the same base gains overshoots {fa['overshoot_pct']:.2f} % and "
+        f"{fb['overshoot_pct']:.2f} % of the second step ({fb['overshoot_paper_pct']:.2f} % by "
+        "the paper's formula): less than the paper's fuzzy PID (10.76 %, 7.17 %). ",
+        f"Its peak time {fa['peak_time_s']:.4f} s against the PID's {pa['peak_time_s']:.4f} s, "
+        f"rise {fa['rise_time_s']:.4f} s against {pa['rise_time_s']:.4f} s, settling "
+        f"{fa['settling_time_s']:.4f} s against {pa['settling_time_s']:.4f} s, IAE "
+        f"{fa['iae']:.4f} against {pa['iae']:.4f}: ",
+    ]
+    if fz_all and goals:
+        lines.append("faster and calmer on every count, on both scenarios, which is the "
+                     "paper's claim (less overshoot and shorter rise and adjusting time). ")
+    else:
+        bad = [k for k, v in counts.items() if not v and ": fuzzy PID: " in k]
+        lines.append("it does **not** beat the PID on every count: "
+                     + ", ".join(bad or ["the overshoot goal"]) + ". ")
+    lines.append(
+        "Where we differ: the paper's fuzzy PID peaks at 5.538 after 0.03 s; ours is calmer "
+        "than that, because its factors were searched for the five counts rather than set by "
+        "hand, and the paper gives neither its gains nor its factors, so the two fuzzy "
+        "responses are not the same controller. The paper's Ke = 5, Kec = 0.8 map its "
+        "e in [0, 0.9] and ec in [-4.67, 0]; the errors of these scenarios (a step of 5 "
+        "or 10, ec in the thousands per second at the step) need other factors, which the "
+        "search found.\n\n")
+    return "".join(lines)
+
+
 SPRAY_KEYS = ("overshoot_pct", "settling_time_s", "steady_state_error", "recovery_s",
               "recovery_max_s", "rate_within_5pct_share")
 
@@ -223,27 +362,38 @@ Written by `plc-runtime report paper` (every number below comes from runs on the
 clock; same project, same numbers). Definitions: overshoot "of the step" is
 `100 (peak - final) / (final - initial)` (MATLAB `stepinfo`, python-control `step_info`);
 the paper's is `100 (peak - final) / final` (its Tables 2/3); rise time 10-90 %, settling
-time into the 2 % band (of the step), peak time from the step, IAE and ITAE from the step,
-steady-state error `setpoint - y` at the end of the run (`sim_plant/metrics.py`).
+time into the 2 % band (of the step), peak time from the step, the first reach of the
+final value (the paper's "rest time": "the time when the output value can reach the
+infinity value"), IAE and ITAE from the step, steady-state error `setpoint - y` at the
+end of the run (`sim_plant/metrics.py`).
 
 ## The paper's Tables 2 and 3
 
 Plant G(s) = 43956 / (0.0037 s^2 + s), exactly discretised (zero-order hold) at the
 0.5 ms task of `programs/paper.yaml`; the loop runs in the scan engine like any program
 (`programs/paper_loop.py`). The three controllers are one FuzzyPID block with the same
-base gains: **PID** with the fuzzy adaptation off, the paper's **fuzzy PID** (Table 1
-rules, Ke = 5, Kec = 0.8, Ku = 0.45), and the **variable-universe** fuzzy PID (E universe
-scaled by alpha(x) = (|x|/6)^0.5 + 0.1).
+base gains: **PID** with the fuzzy adaptation off, the **fuzzy PID** (Table 1 rules, the
+paper's structure: quantisation factors Ke, Kec, output scale Ku per gain), and the
+**variable-universe** fuzzy PID (the same, the E universe scaled by alpha(x)).
 
-**Base gains, and the rule behind them.** The paper does not give its PID gains. We take
-Kp0 = 0.006 ~ 1/(a K) = 1/(0.0037 * 43956): the proportional loop
-K Kp0 / (s (a s + 1) + K Kp0) then has damping 0.5, whose textbook overshoot of 16 % is
-the one of the paper's PID (Table 2: 16.2 %); Ki0 = 0.01 1/s and Kd0 = 2e-6 s are small
-(the plant integrates: no integral action is needed for the setpoint; D on the
-measurement). The fuzzy PIDs use the same base gains: the comparison isolates the gain
-adaptation. The fuzzy system changes each gain relative to its base,
-dK = Ku * scale * d * K0 with scales 0.3 / 0.5 / 6.5 for Kp / Ki / Kd (d on [-6, 6] from
-the rules), chosen so that the rules' swing stays inside what each base gain can take.
+**The PID, by a stated rule.** The paper gives its PID law (eq. (1)-(4), on the error,
+L(s) = Kp + Ki/s + Kd s) but not its gains. Table 2 gives three figures of the PID's step
+response: the maximum 5.809, the peak time 0.04 s and the "rest time" 0.01889 s, the
+first time the output reaches the final value 5. The base gains are the ideal PID whose
+continuous closed loop has exactly those three figures: three equations in three
+unknowns, solved by least squares (`plc_runtime/tuning/paper_pid.py`, checked against
+python-control in `tests/tuning/test_paper_pid.py`): **Kp = 0.0027873, Ki = 0.16932 1/s,
+Kd = 3.0244e-5 s**. The loop starts at rest (e = 0 before the step), so the step at t = 0
+gives the derivative kick of eq. (1) as the one at t = 2 s does. Table 3's second step
+(5 -> 15) is then twice the first one (a linear loop): 15 + 2 x 0.809 = 16.618 at 2.04 s.
+
+**The fuzzy factors, by search.** The paper tuned its factors by hand in MATLAB ("adjust
+each quantization factor and scale factor ... until ideal"). Here `plc-runtime tune fuzzy`
+searches Ke, Kec, the output scales of dKp, dKi, dKd (times the paper's Ku = 0.45,
+relative to the base gains: dK = Ku * scale * d * K0, d on [-6, 6] from Table 1), and which
+way the rules read the error, by differential evolution over batch simulations, for five
+counts against the PID with the same base gains: overshoot <= 5 % (paper-a) and <= 3.5 %
+(paper-b), and peak time, rise time, 2 % settling and IAE each no worse than the PID's.
 
 **"With external interference" (paper-b).** Table 3's responses end at 15, peak 0.03-0.04 s
 after t = 2 s and overshoot 15 by 1.618 (PID) and 1.076 (fuzzy PID): 16.2 % and 10.8 % of
@@ -251,16 +401,7 @@ a step of 10, exactly Table 2's 0.809 / 5 and 0.538 / 5. A load disturbance woul
 move the final value, and an output disturbance would not overshoot like a step; a second
 setpoint step from 5 to 15 at t = 2 s gives these figures. So paper-b is that step, and
 the paper's 7.17 % is its own formula (dividing by the final value 15, not by the step 10);
-the table reports both.
-
-"""
-
-PAPER_NOTES = """Our PID reproduces the paper's PID overshoot ({pid:.1f} % against 16.2 %) by the
-rule above. Our fuzzy PID on the same base gains overshoots {fz_a:.1f} % (paper: 10.76 %)
-and {fz_b:.1f} % of the second step ({fz_b_paper:.1f} % by the paper's formula; paper:
-7.17 %); the variable-universe one {vu_a:.1f} % and {vu_b:.1f} %. The paper's peak times
-(0.03-0.04 s) are later than ours; it gives neither its gains nor its solver settings. Its
-"rest time" is not defined usefully (shorter than the peak time) and is not compared.
+the tables report both.
 
 """
 

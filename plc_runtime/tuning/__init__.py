@@ -5,7 +5,6 @@
   with their step metrics computed as the run goes.
 * ``search``: scipy's differential evolution over the fuzzy factors, the score, the
   Pareto front.
-* ``project_edit``: ``--write``, the factors put into the project file as text.
-
-Pure computation except ``project_edit`` (it reads and writes the project file).
+The CLI (``plc_runtime.commands.tune``) does the files; ``commands.tune_edit`` puts the
+factors into the project file. Pure computation.
 """
