@@ -35,11 +35,12 @@ programs:
         gain_scaling: relative  # dK = Ku * scale * d * K0, d on [-6, 6] from Table 1
         ku: 0.45                # the paper's Ku
         # The fuzzy factors: found by `plc-runtime tune fuzzy paper-a paper-b --write`
-        ke: 5.0
-        kec: 0.8
-        kp_scale: 1.0
-        ki_scale: 1.0
-        kd_scale: 1.0
+        ke: 89.2915
+        kec: 2.32678e-05
+        kp_scale: 1.25531
+        ki_scale: 0.732386
+        kd_scale: 0.00514749
+        rule_error: pv_minus_sp
       universe:               # vufuzzy: the E universe contracts near the setpoint
         e: {form: power, tau: 0.5, epsilon: 0.1}
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs
+from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDState
 from plc_runtime.project.loader import load
 from plc_runtime.reports.scenario import ScenarioRun, paper_project, run_scenario
 from sim_plant.scenarios import load_scenarios
@@ -56,7 +56,7 @@ def independent_paper_loop(controller: str, t: np.ndarray) -> np.ndarray:
     with scipy's matrix exponential, in a plain Python loop (no engine, no driver)."""
     params = load(paper_project()).programs[0].params
     assert params.controller == "fuzzy"
-    block = FuzzyPID(params.fuzzy)  # pid and fuzzy: fixed universes
+    block = FuzzyPID(params.fuzzy, FuzzyPIDState(primed=True))  # at rest before the step
     k, a, dt = 43956.0, 0.0037, 5e-4
     m = np.zeros((3, 3))
     m[:2, :2] = np.array([[0.0, 1.0], [0.0, -1.0 / a]]) * dt
@@ -92,6 +92,20 @@ def test_metrics_agree_with_python_control_step_info() -> None:
     dt = t[1] - t[0]
     assert m["rise_time_s"] == pytest.approx(ref["RiseTime"], abs=dt)
     assert ref["SettlingTime"] - dt <= m["settling_time_s"] <= ref["SettlingTime"]
+
+
+COUNTS = ("peak_time_s", "rise_time_s", "settling_time_s", "iae")
+
+
+@pytest.mark.parametrize("name", ["paper-a", "paper-b"])
+def test_fuzzy_pid_beats_the_pid_with_the_same_gains_on_every_count(name: str) -> None:
+    """Issue 18: less overshoot than the goal, and peak time, rise, settling, IAE no worse
+    than the PID's, from the committed project files."""
+    pid, fz = (paper(name, c).metrics for c in ("pid", "fuzzy"))
+    goal = 5.0 if name == "paper-a" else 3.5
+    assert fz["overshoot_pct"] <= goal < pid["overshoot_pct"]
+    for key in COUNTS:
+        assert fz[key] <= pid[key], key
 
 
 def test_paper_a_fuzzy_overshoots_less_than_the_pid_with_the_same_gains() -> None:

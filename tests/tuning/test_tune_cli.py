@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import difflib
 import json
 import shutil
 from pathlib import Path
 
 from plc_runtime.cli import main
-from plc_runtime.commands.tune_edit import set_values
+from plc_runtime.commands.tune import set_values
 from plc_runtime.config import load
 from plc_runtime.report_run import paper_project
 
@@ -42,10 +43,10 @@ def test_tune_writes_json_png_and_the_factors(tmp_path: Path) -> None:
         want = doc["best"][key]
         got = getattr(fz, key)
         assert got == want if isinstance(want, str) else abs(got / want - 1) < 1e-5, key
-    changed = [(a, b) for a, b in zip(before.splitlines(), after.splitlines(), strict=False)
-               if a != b]
-    assert all(a.split(":")[0].strip() in FACTORS for a, _b in changed)
-    assert len(after.splitlines()) == len(before.splitlines()) + ("rule_error:" not in before)
+    diff = [line for line in difflib.ndiff(before.splitlines(), after.splitlines())
+            if line[:1] in "+-"]
+    assert diff and all(line[2:].split(":")[0].strip() in FACTORS for line in diff)
+    assert len(after.splitlines()) == len(before.splitlines())  # every key was there
 
 
 def test_set_values_keeps_comments_and_adds_missing_keys() -> None:
