@@ -230,6 +230,7 @@ class FuzzyPIDBank:
         self._beta_e = flags(lambda r: r.beta_mode == "e")
         self._beta_eec = flags(lambda r: r.beta_mode == "e_ec")
         self.state = FuzzyPIDBankState.initial(size)
+        self._flags: dict[str, bool] | None = None
 
     @property
     def n(self) -> int:
@@ -345,17 +346,23 @@ class FuzzyPIDBank:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise FuzzyPIDInputError(f"dt is {dt}; a step needs a finite dt > 0 seconds")
         st = self.state
+        fl = self._fast_flags()
         with np.errstate(invalid="ignore", over="ignore"):
-            e = self._sign * (setpoint - pv)
-            x = e if self._on_error.all() else np.where(self._on_error, e, -self._sign * pv)
-            if st.primed.all():
-                rate = (self._tf * st.rate + (x - st.prev_x)) / (self._tf + dt)
+            # Each shortcut below gives the same floats as the full expression it skips
+            # (x * 1.0, x / 1.0, 0.0 * r + d, clipping at +-inf), up to the sign of a zero.
+            e = setpoint - pv
+            if not fl["sign_pos"]:
+                e = self._sign * e
+            x = e if fl["on_error"] else np.where(self._on_error, e, -self._sign * pv)
+            if fl["tf_zero"]:
+                rate = (x - st.prev_x) / dt
             else:
-                rate = np.where(st.primed, (self._tf * st.rate + (x - st.prev_x))
-                                / (self._tf + dt), 0.0)
-            xe = self._rule_sign * self._ke * e
-            xec = self._rule_sign * self._kec * rate
-            if self._alpha_e.on.any() or self._alpha_ec.on.any():
+                rate = (self._tf * st.rate + (x - st.prev_x)) / (self._tf + dt)
+            if not fl["primed"]:
+                rate = np.where(st.primed, rate, 0.0)
+            xe = self._rke * e
+            xec = self._rkec * rate
+            if fl["alpha"]:
                 a_e = self._alpha_e(xe)
                 a_ec = self._alpha_ec(xec)
                 xe = xe / a_e
@@ -366,33 +373,53 @@ class FuzzyPIDBank:
                 su = self._su  # β = 1 and α = 1: su·1 and x/1 are the same floats
             d = lookup_flat(self.table, xe, xec)  # clips to [-6, 6] as the block does
             f = su * d
-            if self._relative.all():
-                f[0] *= self._kp0
-                f[1] *= self._ki0
-                f[2] *= self._kd0
+            if fl["relative"]:
+                f *= self._k0
             elif self._relative.any():
-                f = np.where(self._relative, f * np.stack([self._kp0, self._ki0, self._kd0]), f)
-            kp = np.maximum(self._kp0 + f[0], 0.0)
-            ki = np.maximum(self._ki0 + f[1], 0.0)
-            kd = np.maximum(self._kd0 + f[2], 0.0)
-            p_term = kp * e
-            d_term = kd * rate
-            inc = ki * e * dt
+                f = np.where(self._relative, f * self._k0, f)
+            f += self._k0
+            k = np.maximum(f, 0.0, out=f)  # (Kp, Ki, Kd) = max(0, K0 + ΔK)
+            p_term = k[0] * e
+            d_term = k[2] * rate
+            inc = k[1] * e * dt
             integral = st.integral + inc
             v = p_term + integral + d_term
             lo, hi = self._lo, self._hi
-            if self._clamp.any():
-                hold = self._clamp & (((v > hi) & (inc > 0.0)) | ((v < lo) & (inc < 0.0)))
-                if hold.any():
-                    integral = np.where(hold, st.integral, integral)
-                    v = np.where(hold, p_term + integral + d_term, v)
-            u = np.minimum(np.maximum(v, lo), hi)
-            if self._back.any():
+            if fl["limited"]:
+                if fl["clamp"]:
+                    hold = self._clamp & (((v > hi) & (inc > 0.0)) | ((v < lo) & (inc < 0.0)))
+                    if hold.any():
+                        integral = np.where(hold, st.integral, integral)
+                        v = np.where(hold, p_term + integral + d_term, v)
+                u = np.minimum(np.maximum(v, lo), hi)
+            else:
+                u = v  # no limits: nothing to clamp, clip or track back
+            if fl["back"] and fl["limited"]:
                 integral = np.where(self._back, integral + np.minimum(1.0, dt / self._tt)
                                     * (u - v), integral)
-        primed = st.primed if st.primed.all() else np.ones(self.n, dtype=bool)
+        primed = st.primed if fl["primed"] else np.ones(self.n, dtype=bool)
         self.state = FuzzyPIDBankState(integral, x, rate, u, primed)
         return u
+
+    def _fast_flags(self) -> dict[str, bool]:
+        """What ``step_auto`` may skip, worked out at its first call (the parameter arrays
+        are fixed from then on; ``primed`` is read from the state every call)."""
+        fl = self._flags
+        if fl is None:
+            self._rke = self._rule_sign * self._ke
+            self._rkec = self._rule_sign * self._kec
+            self._k0 = np.stack([self._kp0, self._ki0, self._kd0])
+            fl = {"sign_pos": bool(np.all(self._sign == 1.0)),
+                  "on_error": bool(self._on_error.all()),
+                  "tf_zero": bool(np.all(self._tf == 0.0)),
+                  "alpha": bool(self._alpha_e.on.any() or self._alpha_ec.on.any()),
+                  "relative": bool(self._relative.all()),
+                  "limited": bool(np.isfinite(self._lo).any() or np.isfinite(self._hi).any()),
+                  "clamp": bool(self._clamp.any()), "back": bool(self._back.any())}
+            self._flags = fl
+        fl["primed"] = bool(self.state.primed.all())
+        return fl
+
 
 # Factors a candidate bank may vary per instance (FuzzyPIDBank.candidates).
 CANDIDATE_COLUMNS = ("kp0", "ki0", "kd0", "ke", "kec", "ku", "kp_scale", "ki_scale",

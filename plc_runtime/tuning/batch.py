@@ -120,23 +120,33 @@ class _Tracker:
         self.itae = np.zeros(n)
         self.err_prev = np.zeros(n)
         self.first = True
+        all_idx = np.arange(n)
+        self.waiting = [all_idx, all_idx.copy()]  # not yet past the 10 % / 90 % levels
 
     def update(self, t: float, y: F, r: float) -> None:
         z = self.sign * (y - self.y0)
         better = z > self.zmax
-        if better.any():
-            np.copyto(self.zmax, z, where=better)
-            np.copyto(self.peak, y, where=better)
-            self.t_pk[better] = t
-        for level, out in ((self.lo, self.t_lo), (self.hi, self.t_hi)):
-            new = np.isnan(out) & (z >= level)
+        np.copyto(self.zmax, z, where=better)
+        np.copyto(self.peak, y, where=better)
+        np.copyto(self.t_pk, t, where=better)
+        # the rise thresholds: only the candidates that have not crossed yet are looked at
+        for which in (0, 1):
+            idx = self.waiting[which]
+            if idx.size == 0:
+                continue
+            level = (self.lo, self.hi)[which][idx]
+            zi = z[idx]
+            new = zi >= level
             if new.any():
+                hit = idx[new]
+                out = (self.t_lo, self.t_hi)[which]
                 if self.first:
-                    out[new] = t
+                    out[hit] = t
                 else:
-                    z0 = self.z_prev[new]
-                    out[new] = self.t_prev + (t - self.t_prev) * (level[new] - z0) / (
-                        z[new] - z0)
+                    z0 = self.z_prev[hit]
+                    out[hit] = self.t_prev + (t - self.t_prev) * (level[new] - z0) / (
+                        zi[new] - z0)
+                self.waiting[which] = idx[~new]
         if self.first:
             self.t_settle[:] = t
         dev = np.abs(y - self.yf)

@@ -94,3 +94,38 @@ def test_bank_refuses_mixed_rule_bases_and_bad_dt() -> None:
     bank = FuzzyPIDBank(PARAMS[0], n=2)
     with pytest.raises(FuzzyPIDInputError):
         bank.step(0.0, 0.0, -0.1)
+
+
+def test_step_auto_equals_the_scalar_blocks() -> None:
+    """The search's fast step: every kind of instance above (limits, back-calculation,
+    variable universes, measurement derivative, inverted), automatic mode."""
+    rng = np.random.default_rng(5)
+    params = PARAMS * 3
+    bank = FuzzyPIDBank(params)
+    blocks = [FuzzyPID(p) for p in params]
+    for k in range(300):
+        sp = float(rng.normal(0.0, 1.5))
+        pv = rng.normal(0.0, 1.5, len(params))
+        u = bank.step_auto(sp, pv, 0.01).copy()
+        want = [b.step(FuzzyPIDInputs(sp, float(pv[i])), 0.01).output
+                for i, b in enumerate(blocks)]
+        np.testing.assert_allclose(u, want, rtol=1e-12, atol=1e-12, err_msg=f"step {k}")
+
+
+def test_candidates_bank_is_its_instances() -> None:
+    base = PARAMS[3]
+    ke = np.array([0.5, 1.0, 4.0])
+    bank = FuzzyPIDBank.candidates(base, ke=ke, kp_scale=np.array([0.0, 1.0, 2.0]),
+                                   rule_error=np.array(["sp_minus_pv", "pv_minus_sp",
+                                                        "sp_minus_pv"]))
+    assert bank.instance_params(1) == FuzzyPIDParams(
+        **{**{f.name: getattr(base, f.name) for f in fields(base)},
+           "ke": 1.0, "kp_scale": 1.0, "rule_error": "pv_minus_sp"})
+    blocks = [FuzzyPID(p) for p in bank.params]
+    rng = np.random.default_rng(9)
+    for _ in range(100):
+        pv = rng.normal(0.0, 2.0, 3)
+        u = bank.step_auto(1.0, pv, 0.02).copy()
+        want = [b.step(FuzzyPIDInputs(1.0, float(pv[i])), 0.02).output
+                for i, b in enumerate(blocks)]
+        np.testing.assert_allclose(u, want, rtol=1e-12, atol=1e-12)
