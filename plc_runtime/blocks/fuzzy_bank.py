@@ -378,7 +378,7 @@ class FuzzyPIDBank:
             elif self._relative.any():
                 f = np.where(self._relative, f * self._k0, f)
             f += self._k0
-            k = np.maximum(f, 0.0, out=f)  # (Kp, Ki, Kd) = max(0, K0 + ΔK)
+            k = np.maximum(f, self._zero3, out=f)  # (Kp, Ki, Kd) = max(0, K0 + ΔK)
             p_term = k[0] * e
             d_term = k[2] * rate
             inc = k[1] * e * dt
@@ -409,6 +409,7 @@ class FuzzyPIDBank:
             self._rke = self._rule_sign * self._ke
             self._rkec = self._rule_sign * self._kec
             self._k0 = np.stack([self._kp0, self._ki0, self._kd0])
+            self._zero3 = np.zeros_like(self._k0)  # numpy's maximum is slow with a scalar
             fl = {"sign_pos": bool(np.all(self._sign == 1.0)),
                   "on_error": bool(self._on_error.all()),
                   "tf_zero": bool(np.all(self._tf == 0.0)),

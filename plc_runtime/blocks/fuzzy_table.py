@@ -175,8 +175,10 @@ def lookup_flat(table: QueryTable, e_q: FloatArray, ec_q: FloatArray) -> FloatAr
     n, m = table.n, table.m
     n1 = n - 1
     h = 2.0 * UNIVERSE / n1
-    u = (np.minimum(np.maximum(e_q, -UNIVERSE), UNIVERSE) + UNIVERSE) / h
-    v = (np.minimum(np.maximum(ec_q, -UNIVERSE), UNIVERSE) + UNIVERSE) / h
+    # np.clip: the same floats as min(max(x, -6), 6), and faster than a maximum with a
+    # scalar bound
+    u = (np.clip(e_q, -UNIVERSE, UNIVERSE) + UNIVERSE) / h
+    v = (np.clip(ec_q, -UNIVERSE, UNIVERSE) + UNIVERSE) / h
     i = np.minimum(u.astype(np.int64), n1 - 1)
     j = np.minimum(v.astype(np.int64), n1 - 1)
     fu = u - i

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..config import ConfigError
@@ -54,7 +55,8 @@ def _num(v: float) -> float | None:
 
 def result_json(res: Any) -> dict[str, Any]:
     """The JSON document of a search (``--json``)."""
-    from ..tuning.search import pareto_front
+    from ..tuning.batch import METRICS
+    from ..tuning.search import RULE_ERRORS, pareto_front
 
     best = {**res.best_factors(), **{k: _num(v) for k, v in res.best_metrics(0).items()}}
     per = {name: {"best": {k: _num(v) for k, v in res.best_metrics(i).items()},
@@ -63,6 +65,15 @@ def result_json(res: Any) -> dict[str, Any]:
            for i, name in enumerate(res.scenarios)}
     m0 = res.metrics[0]
     front = pareto_front(m0["rise_time_s"], m0["overshoot_pct"])
+    by_rule: dict[str, Any] = {}
+    for code, label in enumerate(RULE_ERRORS):
+        k = res.factors["rule_error"] == code
+        if not k.any():
+            continue
+        i = int(np.flatnonzero(k)[np.argmin(res.score[k])])
+        by_rule[label] = {"candidates": int(k.sum()), "feasible": int((res.feasible & k).sum()),
+                          "best_score": float(res.score[i]),
+                          "best": {m: _num(float(res.metrics[0][m][i])) for m in METRICS}}
     return {
         "scenarios": list(res.scenarios),
         "candidates": res.candidates,
@@ -73,6 +84,7 @@ def result_json(res: Any) -> dict[str, Any]:
         "best_meets_every_count": bool(res.feasible[res.best]),
         "best": best,
         "by_scenario": per,
+        "by_rule_error": by_rule,
         "pareto_front": [{"rise_time_s": float(m0["rise_time_s"][i]),
                           "overshoot_pct": float(m0["overshoot_pct"][i]),
                           "meets_every_count": bool(res.feasible[i])} for i in front],

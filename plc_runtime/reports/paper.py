@@ -294,8 +294,16 @@ def _tune_text(rep: Report) -> str:
             f"shared 2-core machine); {t['feasible']} of them meet every count on {scen}. "
             "The best by the score (`plc_runtime/tuning/search.py`) was written into "
             "`programs/paper.yaml`. ")
+    for label, r in t.get("by_rule_error", {}).items():
+        how = "e = SP - PV, as the paper defines e" if label == "sp_minus_pv" else "PV - SP"
+        b = r["best"]
+        text += (f"With the rules reading the error as {how}: {r['candidates']} candidates, "
+                 f"{r['feasible']} meeting every count (best on {t['scenarios'][0]}: "
+                 f"overshoot {b['overshoot_pct']:.2f} %, peak time {b['peak_time_s']:.4f} s, "
+                 f"rise {b['rise_time_s']:.4f} s, settling {b['settling_time_s']:.4f} s, "
+                 f"IAE {b['iae']:.4f}). ")
     if t.get("best_meets_every_count"):
-        text += "It meets every count.\n\n"
+        text += "The committed factors meet every count.\n\n"
     else:
         text += ("**No candidate met every count**; the best score is committed, and the "
                  "Pareto front below shows the trade-off.\n\n")

@@ -6,7 +6,8 @@ a step to 5 and, at t = 2 s, a step to 15 (the paper's "with interference" case)
 paper reports overshoots of 16.18 % (PID) and 10.76 % (fuzzy PID) for the first step;
 the goal here is below the PID and at most 5 %, and at most 3.5 % for the second.
 
-Settings (the reproduction scenario can take them): Kp0 = 0.006, Ki0 = 0.01 1/s,
+Settings of this block-level check (the reproduction project, programs/paper.yaml, has
+its own: the paper's PID by plc_runtime.tuning.paper_pid and searched factors): Kp0 = 0.006, Ki0 = 0.01 1/s,
 Kd0 = 2e-6 s; the paper's Ke = 5, Kec = 0.8, Ku = 0.45; relative gain scaling with
 per-gain scales 0.3 / 0.5 / 6.5; D on the measurement; no output limits; dt = 0.5 ms.
 """
