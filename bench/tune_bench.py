@@ -25,8 +25,8 @@ import numpy as np
 
 from plc_runtime.blocks.fuzzy_bank import FuzzyPIDBank
 from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs, FuzzyPIDState
-from plc_runtime.config import load
-from plc_runtime.report_run import paper_project, run_scenario
+from plc_runtime.project import load
+from plc_runtime.reports.scenario import paper_project, run_scenario
 from plc_runtime.tuning.batch import paper_run, simulate
 from sim_plant.metrics import step_metrics
 from sim_plant.reference import PaperPlant

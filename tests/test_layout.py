@@ -23,6 +23,7 @@ ALLOWED: dict[str, set[str]] = {
     "runner": {"image", "program", "io", "project", "scan", "comm"},
     "testing": {"image", "program", "io", "project", "scan"},
     "reports": {"image", "program", "io", "project", "scan", "testing"},
+    "tuning": {"blocks"},  # the paper's PID rule and the batch search of fuzzy factors
 }
 TOP = {"commands", "cli", "__init__", "__main__"}  # the command line may import anything
 

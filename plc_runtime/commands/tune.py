@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..config import ConfigError
+from ..project import ConfigError
 from .user import UserEditError, _get, _insert_at, _splice, _validate, _write_atomic
 
 LABELS = {"overshoot_pct": "overshoot % (of the step)",
@@ -127,8 +127,8 @@ def cmd_tune_fuzzy(args: argparse.Namespace) -> int:
 
     from sim_plant.scenarios import ScenarioError, load_scenarios
 
-    from ..config import load
-    from ..report_run import paper_project
+    from ..project import load
+    from ..reports.scenario import paper_project
     from ..tuning.search import search
 
     if getattr(args, "log_level", "INFO") == "INFO":

@@ -12,8 +12,8 @@ import pytest
 
 from plc_runtime.blocks.fuzzy_bank import FuzzyPIDBank
 from plc_runtime.blocks.fuzzy_pid import FuzzyConfigError, FuzzyPID, FuzzyPIDInputs, FuzzyPIDState
-from plc_runtime.config import load
-from plc_runtime.report_run import paper_project, run_scenario
+from plc_runtime.project import load
+from plc_runtime.reports.scenario import paper_project, run_scenario
 from plc_runtime.tuning.batch import METRICS, combine, paper_run, simulate
 from plc_runtime.tuning.search import pareto_front, score
 from sim_plant.metrics import step_metrics

@@ -10,8 +10,8 @@ import control
 import numpy as np
 import pytest
 
-from plc_runtime.config import load
-from plc_runtime.report_run import ScenarioRun, paper_project, run_scenario
+from plc_runtime.project import load
+from plc_runtime.reports.scenario import ScenarioRun, paper_project, run_scenario
 from plc_runtime.tuning.paper_pid import PAPER_PID, TABLE2_PID, calibrate
 from sim_plant.scenarios import load_scenarios
 

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from plc_runtime.cli import main
 from plc_runtime.commands.tune import set_values
-from plc_runtime.config import load
-from plc_runtime.report_run import paper_project
+from plc_runtime.project import load
+from plc_runtime.reports.scenario import paper_project
 
 FACTORS = ("ke", "kec", "kp_scale", "ki_scale", "kd_scale", "rule_error")
 
