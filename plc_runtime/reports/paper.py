@@ -223,7 +223,7 @@ def _factor_table(rep: Report) -> str:
         ["rules read the error as", fz.rule_error.replace("_", " "),
          "paper: sp minus pv (e = SP - PV)"],
         ["variable universe of E (vufuzzy)",
-         f"alpha(x) = (|x|/{p.universe.e.span:g})^{p.universe.e.tau:g} + "
+         f"alpha(x) = (abs(x) / {p.universe.e.span:g})^{p.universe.e.tau:g} + "
          f"{p.universe.e.epsilon:g}", "-"],
     ]
     return _table(["factor", "value", "paper / origin"], rows)
