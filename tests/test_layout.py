@@ -15,7 +15,7 @@ PKG = Path(__file__).resolve().parents[1] / "plc_runtime"
 ALLOWED: dict[str, set[str]] = {
     "image": set(),
     "blocks": set(),
-    "program": {"image"},
+    "program": {"image", "blocks"},  # ST programs instantiate the blocks (program.st.fblib)
     "io": {"image", "program"},
     "project": {"image", "program", "io"},
     "scan": {"image", "program", "io", "project"},

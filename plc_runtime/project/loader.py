@@ -38,6 +38,7 @@ from .model import (
 )
 from .report import Reporter, article, describe
 from .schema import SCHEMA
+from .st_entry import StPending, build_st_program, check_st_pins
 from .tag_rules import TagRules
 from .yamlmarks import Path as YPath
 from .yamlmarks import YamlSyntaxError, load_marked
@@ -91,6 +92,7 @@ class _Loader:
         self.base_dir = base_dir
         self.report = Reporter(filename)
         self.tag_rules = TagRules(self.report)
+        self.st_pending: list[StPending] = []  # ST programs whose pins wait for the tags
 
     def run(self) -> PlcConfig:
         data = self.yaml_pass()
@@ -193,6 +195,7 @@ class _Loader:
             [t.name for t in tasks], project.modbus_register_base, project.modbus_coil_base
         )
         all_tags = tags + system
+        check_st_pins(self.report, self.st_pending, {t.name: t for t in all_tags})
         self.tag_rules.check_modbus_map(all_tags, modbus)
         self.tag_rules.check_opcua_paths(all_tags)
         instances = self.build_instances(
@@ -330,6 +333,9 @@ class _Loader:
                 )
                 continue
             seen[name] = i
+            if "class" not in d or "source" in d:
+                self.build_st_program(path, d, out)
+                continue
             try:
                 cls = resolve_program_class(d["class"], self.base_dir)
             except LookupError as exc:
@@ -347,6 +353,17 @@ class _Loader:
                 continue
             out.append(ProgramSpec(name, d["class"], cls, params, self.report.where(path)))
         return out
+
+    def build_st_program(self, path: YPath, d: dict[str, Any], out: list[ProgramSpec]) -> None:
+        """A program entry with ``source:``, a Structured Text file (see ``st_entry``)."""
+        if "source" not in d:
+            self.report.err(path, "missing required key 'class' (a Python program, "
+                                  "module:Class) or 'source' (a Structured Text file)")
+            return
+        built = build_st_program(self.report, self.base_dir, path, d)
+        if built is not None:
+            out.append(built[0])
+            self.st_pending.append(built[1])
 
     def build_tasks(self, items: list[Any], program_names: set[str]) -> list[TaskSpec]:
         out: list[TaskSpec] = []

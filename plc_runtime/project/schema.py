@@ -116,8 +116,17 @@ PROGRAM_SCHEMA = _obj(
             "e.g. spray_cascade:SprayCascade"
         ),
         "params": {"type": "object", "description": "passed to the program's Params"},
+        "source": _str("a Structured Text file (relative to this file), e.g. st/demo.st; "
+                       "instead of class"),
+        "pou": _str("the PROGRAM of the ST source (optional when it has one)"),
+        "pins": {
+            "type": "object",
+            "additionalProperties": {"type": "string"},
+            "description": "ST variable -> tag: VAR_INPUT read at the start of the scan, "
+            "VAR_OUTPUT written at the end (an output: safe values in STOP and FAULT)",
+        },
     },
-    required=("name", "class"),
+    required=("name",),
 )
 
 USER_SCHEMA = _obj(

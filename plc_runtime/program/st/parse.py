@@ -52,7 +52,15 @@ def _syntax_issue(exc: UnexpectedInput, text: str, filename: str) -> StIssue:
     if isinstance(exc, UnexpectedToken):
         tok = exc.token
         what = "the end of the file" if tok.type == "$END" else f"'{tok}'"
-        if "SEMICOLON" in exc.expected:  # the commonest slip: a statement without its ';'
+        history = getattr(exc, "token_history", None) or []
+        prev = history[-1] if history else None
+        if "SEMICOLON" in exc.expected and prev is not None and prev.end_line is not None \
+                and prev.end_line < (tok.line or 0):
+            # the commonest slip: a statement without its ';' (named where it is missing)
+            return StIssue(filename, prev.end_line, (prev.end_column or 1),
+                           f"syntax error: missing ';' after '{prev}' (the next statement "
+                           f"starts at line {tok.line})")
+        if "SEMICOLON" in exc.expected:
             expected = ["';'"]
         else:
             expected = sorted(_TOKEN_WORDS.get(e, e) for e in exc.expected

@@ -122,15 +122,15 @@ def check_pins(pou: PouInfo, pins: Mapping[str, str], tags: Mapping[str, TagSpec
             continue
         spec = tags.get(tag)
         if spec is None:
-            out.append((var, f"pin {var}: no tag named '{tag}'"))
+            out.append((var, f"no tag named '{tag}'"))
             continue
         vt = v.ty.name if isinstance(v.ty, Elem) else str(v.ty)
         if vt != spec.type.value:
-            out.append((var, f"pin {var}: '{v.name}' is {vt} but tag '{tag}' is "
+            out.append((var, f"'{v.name}' is {vt} but tag '{tag}' is "
                              f"{spec.type.value}; the types must match"))
             continue
         if v.retain and not spec.retain:
-            out.append((var, f"pin {var}: '{v.name}' is VAR RETAIN but tag '{tag}' is not "
+            out.append((var, f"'{v.name}' is VAR RETAIN but tag '{tag}' is not "
                              "retain: true; retain the tag, or drop RETAIN"))
     for v in pou.vars.values():
         if v.retain and not any(p.upper() == v.name.upper() for p in pins):
