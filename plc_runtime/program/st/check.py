@@ -325,6 +325,8 @@ class Checker:
                 return a - b
             if e.op == "*":
                 return a * b
+            if b == 0 and e.op == "MOD":
+                return 0  # the standard's MOD
             if b == 0:
                 self.err(e.pos, "division by zero in a constant")
                 raise _NotConst(e.pos)

@@ -457,7 +457,7 @@ class _Gen:
             elif op == "MOD":
                 return f"_imod({a}, {b})"
             else:
-                code = f"{a} {op} {b}"
+                code = f"({a} {op} {b})"
             return code if is_literal(t) else self.wrap(code, t)
         if op == "MOD":  # pragma: no cover - the checker refuses MOD of reals
             raise AssertionError(op)
