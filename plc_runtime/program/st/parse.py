@@ -249,7 +249,7 @@ class _Build(Transformer[Token, Any]):
                 return n.Literal(_pos(items[0]), lit.kind, v, lit.type_name)
             return lit
         tok = items[0]
-        if tok.type == "IDENT":
+        if tok.type == "LABEL_IDENT":
             return n.Name(_pos(tok), str(tok))
         return self._literal(tok)
 
