@@ -231,3 +231,20 @@ def test_plc_runtime_check_reports_st_errors_and_st_show_prints_python(tmp_path:
 def test_the_demo_project_file_loads() -> None:
     cfg = load(DEMO)
     assert cfg.program("demo").ref == "st/demo.st:demo"
+
+
+def test_the_readme_example_compiles_and_its_pins_are_the_demos() -> None:
+    import re
+
+    from plc_runtime.program.st import compile_st
+
+    readme = (HERE.parents[1] / "README.md").read_text()
+    section = readme.split("## Structured Text programs")[1].split("\n## ")[0]
+    src = re.findall(r"```\n(PROGRAM.*?)```", section, re.S)[0]
+    unit = compile_st(src, "readme.st")
+    prog = unit.program_named(None)
+    pins = re.search(r"pins: \{(.*?)\}", section)
+    assert pins is not None
+    for pair in pins.group(1).split(","):
+        var = pair.split(":")[0].strip()
+        assert var.upper() in prog.vars
