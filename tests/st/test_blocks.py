@@ -59,6 +59,13 @@ def test_counters_and_latches() -> None:
     assert (r["sr"].Q1, r["rs"].Q1, r["up"].CV) == (True, False, 0)
 
 
+def test_a_timer_input_written_outside_the_call_is_used_by_the_next_call() -> None:
+    src = """PROGRAM p VAR t : TON; q : BOOL; END_VAR
+    t.PT := T#200ms; t.IN := TRUE; t(); q := t.Q; END_PROGRAM"""
+    r = Run(src, dt=0.1)
+    assert [r()["q"] for _ in range(4)] == [False, False, True, True]
+
+
 def test_pidcompact_in_st_matches_the_python_block() -> None:
     src = """PROGRAM p VAR_INPUT sp : REAL; pv : REAL; END_VAR VAR_OUTPUT y : REAL; st : INT;
     END_VAR VAR pid : PIDCompact := (Gain := 2.0, Ti := 5.0, OutputUpperLimit := 80.0); END_VAR

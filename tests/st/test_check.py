@@ -149,6 +149,8 @@ def test_a_syntax_error_names_its_line_and_column(src: str, line: int, col: int,
      "'q' is a PROGRAM; programs are run by tasks, not called"),
     ("PROGRAM p VAR x : TON; END_VAR x := x; END_PROGRAM",
      "'x' is a function-block instance; it cannot be assigned"),
+    ("PROGRAM p VAR pid : PIDCompact; END_VAR pid.Setpoint := 1.0; END_PROGRAM",
+     "give PIDCompact's inputs in its call: pid(Setpoint := ...)"),
 ])
 def test_type_errors(src: str, message: str) -> None:
     got = errors(src)

@@ -760,6 +760,10 @@ class Checker:
                         self.err(e.pos, f"'{pin[0]}' is an output of {base.name}; "
                                         "only the block writes it")
                         return None
+                    if base.name in ("PIDCompact", "FuzzyPID"):
+                        self.err(e.pos, f"give {base.name}'s inputs in its call: "
+                                        f"{_root_name(e)}({e.name} := ...)")
+                        return None
                 else:
                     v = self.out.pous[base.name.upper()].vars[e.name.upper()]
                     if v.section == "VAR_OUTPUT":
@@ -864,6 +868,12 @@ class Checker:
 class _NotConst(Exception):
     def __init__(self, pos: n.Pos) -> None:
         self.pos = pos
+
+
+def _root_name(e: n.Expr) -> str:
+    while isinstance(e, n.Member | n.Index):
+        e = e.base
+    return e.id if isinstance(e, n.Name) else "instance"
 
 
 def _has_fb(t: Ty) -> bool:
