@@ -248,3 +248,21 @@ def test_the_readme_example_compiles_and_its_pins_are_the_demos() -> None:
     for pair in pins.group(1).split(","):
         var = pair.split(":")[0].strip()
         assert var.upper() in prog.vars
+
+
+def test_a_return_to_run_is_a_warm_restart_that_keeps_only_retain(tmp_path: Path) -> None:
+    with PlcHarness(DEMO, data_dir=tmp_path) as plc:
+        plc.write("demo.run", True)
+        plc.scan(25)
+        assert (plc.read("demo.starts"), plc.read("demo.total"), plc.read("demo.ready")) \
+            == (1, 1, True)
+        plc.command("stop")
+        plc.scan(3)
+        assert plc.read("demo.out") == 0.0  # its safe value in STOP
+        plc.command("run")
+        plc.scan(2)  # the command is latched at the first of these cycles, which runs in RUN
+        # fresh R_TRIG sees run TRUE again (a start), fresh TON starts from 0; total is RETAIN
+        assert plc.read("demo.starts") == 1
+        assert plc.read("demo.total") == 2
+        assert plc.read("demo.ready") is False
+        assert plc.read("demo.elapsed") == 100  # 0 ms at the first scan in RUN, then +100

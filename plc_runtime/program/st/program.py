@@ -64,6 +64,8 @@ class StProgram(Program):
 
     def scan(self, ctx: ScanContext) -> None:
         self.env.dt = ctx.dt_s
+        if ctx.first_scan and ctx.cycle > 1:
+            self._warm_restart()
         inst = self.instance
         if self._restore:  # the retained values, restored into their tags at start
             for attr, h in self._restore:
@@ -79,6 +81,15 @@ class StProgram(Program):
             raise StRuntimeError(f"{where}: {_describe(exc)}") from exc
         for attr, h in self._out:
             h.value = getattr(inst, attr)
+
+    def _warm_restart(self) -> None:
+        """Back in RUN after STOP or FAULT: an IEC warm restart. Every variable and FB
+        instance takes its initial value again, the VAR RETAIN ones keep theirs."""
+        old = self.instance
+        self.instance = self.unit.python_class(self.pou)(self.env)
+        for v in self.pou.vars.values():
+            if v.retain:
+                setattr(self.instance, v.py, getattr(old, v.py))
 
     def variables(self) -> dict[str, Any]:
         """The current value of every elementary variable of the program (for tests)."""
