@@ -79,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         compile_st(text, str(DEMO_ST))
         compiles.append((time.perf_counter() - t0) * 1000.0)
     cfg = load(DEMO)
-    st_us, py_us = [], []
+    st_us: list[float] = []
+    py_us: list[float] = []
     for _ in range(args.rounds):
         for cls, out in ((cfg.program("demo").cls, st_us), (PyDemo, py_us)):
             image = ProcessImage(Layout(cfg.tags))
