@@ -4,7 +4,8 @@ The compiler runs in passes, each a module that can be tested alone:
 
 1. ``st.lark``: the grammar (lark, LALR);
 2. ``parse``: the lark tree -> the syntax tree of ``nodes`` (frozen, with positions);
-3. ``check``: the symbol table and the types; every error as ``FILE:LINE:COL``;
+3. ``check`` (on ``check_decl`` and ``check_expr``): the symbol table and the types;
+   every error as ``FILE:LINE:COL``;
 4. ``codegen``: Python source, compiled once by ``compiler.compile_st``.
 
 ``program`` makes the compiled PROGRAM a ``plc_runtime.program.Program`` with pins to tags;
