@@ -266,3 +266,14 @@ def test_a_return_to_run_is_a_warm_restart_that_keeps_only_retain(tmp_path: Path
         assert plc.read("demo.total") == 2
         assert plc.read("demo.ready") is False
         assert plc.read("demo.elapsed") == 100  # 0 ms at the first scan in RUN, then +100
+
+
+def test_st_check_checks_files_alone(tmp_path: Path) -> None:
+    good, bad = tmp_path / "good.st", tmp_path / "bad.st"
+    good.write_text("FUNCTION_BLOCK f VAR_INPUT a : INT; END_VAR END_FUNCTION_BLOCK\n")
+    bad.write_text("PROGRAM p\nVAR a : INT; END_VAR\na := b;\nEND_PROGRAM\n")
+    r = subprocess.run([sys.executable, "-m", "plc_runtime.cli", "st", "check", str(good),
+                        str(bad)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert f"{good}: OK (FUNCTION_BLOCK f)" in r.stdout
+    assert f"{bad}:3:6: unknown variable 'b'" in r.stderr
