@@ -99,6 +99,10 @@ class Declarations:
             fields: list[tuple[str, Ty]] = []
             for decl in td.fields:
                 ft = self.resolve(decl.type)
+                if ft is not None and _has_fb(ft):
+                    self.err(decl.type.pos, "a STRUCT cannot hold a function-block instance; "
+                                            "declare the instance in the POU")
+                    ft = None
                 for fname, fpos in decl.names:
                     if any(f.upper() == fname.upper() for f, _ in fields):
                         self.err(fpos, f"field '{fname}' is declared twice in '{td.name}'")
@@ -168,6 +172,10 @@ class Declarations:
                 self.err(sec.pos, f"{kind} cannot be RETAIN")
             for decl in sec.decls:
                 ty = self.resolve(decl.type)
+                if isinstance(ty, ArrayT) and _has_fb(ty):
+                    self.err(decl.type.pos, "arrays of function blocks are not supported; "
+                                            "declare one instance per element")
+                    ty = None
                 if ty is not None and pou.kind == "FUNCTION" and _has_fb(ty):
                     self.err(decl.type.pos, "a FUNCTION keeps no state between calls, so it "
                                             "cannot hold a function-block instance")
