@@ -100,8 +100,20 @@ SYNTAX = [
 @pytest.mark.parametrize(("src", "line", "col", "message"), SYNTAX)
 def test_a_syntax_error_names_its_line_and_column(src: str, line: int, col: int,
                                                   message: str) -> None:
-    (err,) = errors(src, "s.st")
+    err = errors(src, "s.st")[0]
     assert err.startswith(f"s.st:{line}:{col}: {message}")
+
+
+def test_every_syntax_error_of_a_file_is_reported_at_once() -> None:
+    src = ("PROGRAM p\nVAR a : INT; b : BOOL; END_VAR\n"
+           "a := 1\n"                       # line 3: missing ';'
+           "b := a > ;\n"                   # line 5... no: line 4, a missing operand
+           "IF b THEN a := 2; END_IF;\n"     # line 5: fine
+           "a := (a + 1;\n"                 # line 6: missing ')'
+           "END_PROGRAM\n")
+    got = errors(src, "m.st")
+    assert [e.split(": ", 1)[0] for e in got] == ["m.st:3:7", "m.st:4:10", "m.st:6:12"]
+    assert got[0].endswith("missing ';' after '1' (the next statement starts at line 4)")
 
 
 @pytest.mark.parametrize(("src", "message"), [

@@ -1,8 +1,9 @@
 """Pass 1 and 2: Structured Text source -> lark parse tree -> the syntax tree of ``nodes``.
 
 The grammar is ``st.lark`` beside this module (LALR, so a parse is linear in the source).
-``parse(text, filename)`` returns a ``nodes.Unit`` or raises ``StError`` with the first
-syntax error as ``FILE:LINE:COL: message``. Pure: the caller reads the file.
+``parse(text, filename)`` returns a ``nodes.Unit`` or raises ``StError`` with every syntax
+error (the first of each line) as ``FILE:LINE:COL: message``: after an error the parser
+inserts a missing ';' or skips the token, and goes on. Pure: the caller reads the file.
 """
 
 from __future__ import annotations
@@ -28,17 +29,65 @@ _TOKEN_WORDS = {
 }
 
 
+# operators after a complete operand are always possible; listing them hides the point
+_NOT_SHOWN = {"ADD_OP", "MUL_OP", "CMP_OP", "EQ_OP", "AND", "OR", "XOR", "POW", "LSQB", "DOT"}
+
+
+_OPERAND = {"IDENT", "INTEGER", "BASED_INT", "REAL_LIT", "TIME_LIT", "TYPED_LIT", "ENUM_LIT",
+            "TRUE", "FALSE", "LPAR", "UNARY_OP", "ADD_OP"}
+
+
 @functools.cache
 def _parser() -> Lark:
     grammar = resources.files(__package__).joinpath("st.lark").read_text(encoding="utf-8")
     return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=True)
 
 
+MAX_SYNTAX_ERRORS = 20
+# what recovery may insert before an offending token: a missing ';', ')', ']', operand,
+# THEN, DO or OF (the commonest slips, in the order tried)
+_MENDS = (("SEMICOLON", ";"), ("RPAR", ")"), ("RSQB", "]"), ("INTEGER", "0"),
+          ("THEN", "THEN"), ("DO", "DO"), ("OF", "OF"))
+
+
 def parse(text: str, filename: str = "<st>") -> n.Unit:
+    issues: list[StIssue] = []
+
+    def note(exc: UnexpectedInput) -> None:
+        issue = _syntax_issue(exc, text, filename)
+        if len(issues) < MAX_SYNTAX_ERRORS and all(i.line != issue.line for i in issues):
+            issues.append(issue)  # one per line: the rest of a line follows from its first
+
+    def recover(exc: UnexpectedInput) -> bool:
+        """Note the error and go on: a missing ';' is inserted, anything else skipped, so
+        that every syntax error of the file is reported at once."""
+        note(exc)
+        if not isinstance(exc, UnexpectedToken):
+            return True
+        if exc.token.type == "$END" or len(issues) >= MAX_SYNTAX_ERRORS:
+            return False
+        ip = exc.interactive_parser
+        accepts = ip.accepts()
+        for kind, value in _MENDS:  # the first token that lets the offending one follow
+            if kind not in accepts:
+                continue
+            trial = ip.copy()
+            try:
+                trial.feed_token(Token(kind, value))
+                trial.feed_token(exc.token)
+            except UnexpectedInput:
+                continue
+            ip.feed_token(Token(kind, value))
+            ip.feed_token(exc.token)
+            return True
+        return True  # skip the token
+
     try:
-        tree = _parser().parse(text)
+        tree = _parser().parse(text, on_error=recover)
     except UnexpectedInput as exc:
-        raise StError([_syntax_issue(exc, text, filename)]) from None
+        note(exc)
+    if issues:  # a tree mended by recovery is not checked: its type errors would be guesses
+        raise StError(issues)
     builder = _Build(filename)
     unit = builder.transform(tree)
     if builder.issues:
@@ -60,11 +109,18 @@ def _syntax_issue(exc: UnexpectedInput, text: str, filename: str) -> StIssue:
             return StIssue(filename, prev.end_line, (prev.end_column or 1),
                            f"syntax error: missing ';' after '{prev}' (the next statement "
                            f"starts at line {tok.line})")
-        if "SEMICOLON" in exc.expected:
-            expected = ["';'"]
-        else:
-            expected = sorted(_TOKEN_WORDS.get(e, e) for e in exc.expected
-                              if not e.startswith("__"))
+        ip = getattr(exc, "interactive_parser", None)
+        acceptable = ip.accepts() if ip is not None else exc.expected  # exact, not LALR's
+        shown = set(acceptable) - _NOT_SHOWN
+        operand = "INTEGER" in shown and "IDENT" in shown
+        if operand:  # one phrase for the dozen tokens that can start an operand
+            shown -= _OPERAND
+        expected = sorted(_TOKEN_WORDS.get(e, e) for e in shown if not e.startswith("__"))
+        if operand:
+            expected.insert(0, "a value (a name, a number, a literal or '(')")
+        if "';'" in expected:  # the commonest slip first
+            expected.remove("';'")
+            expected.insert(0, "';'")
         hint = f"; expected {', '.join(expected[:8])}" if expected else ""
         if tok.type == "$END":
             line, col = _end_pos(text)
