@@ -86,6 +86,8 @@ WRAP = [
     ("(a + b) / 2", "INT", "a : INT := 30000; b : INT := 30000;", -2768),  # -5536 / 2
     ("a + b", "DINT", "a : INT := 30000; b : DINT := 30000;", 60000),  # INT widens to DINT
     ("a * 1000", "DINT", "a : INT := 30000;", None),  # INT * literal stays INT: tested below
+    ("a * 0.5", "REAL", "a : INT := 3;", 1.5),  # an INT and a real literal: REAL
+    ("a * 0.5", "LREAL", "a : DINT := 3;", 1.5),  # a DINT and a real literal: LREAL
 ]
 
 

@@ -171,6 +171,11 @@ def common(a: Ty, b: Ty) -> Ty | None:
         return a
     if is_literal(a) and is_literal(b):
         return ANY_REAL
+    for lit, other in ((a, b), (b, a)):  # an integer and a real literal: a real type
+        if lit == ANY_REAL and is_int(other):
+            for r in (Elem("REAL"), Elem("LREAL")):
+                if widens(other, r):
+                    return r
     return None
 
 
