@@ -31,6 +31,7 @@ from typing import Protocol
 
 from ..image.tags import Layout, Snapshot, WriteTicket
 from ..project.loader import PlcConfig
+from .versions import SUPPORTED, check_libraries
 
 
 class Gateway(Protocol):
@@ -64,12 +65,21 @@ SERVERS: dict[str, str] = {
 }
 
 
+def enabled_sections(config: PlcConfig) -> list[str]:
+    """The comm servers (sections of ``SERVERS``) the config enables."""
+    return [section for section in SERVERS if getattr(config, section).enabled]
+
+
 def enabled_servers(config: PlcConfig, gateway: Gateway) -> list[CommServer]:
-    """Instances of every comm server that is enabled in the config and installed."""
+    """Instances of every comm server that is enabled in the config and installed.
+
+    Raises ``versions.UnsupportedLibrary`` if the library of one is of another version than
+    the one its internals were written against."""
+    sections = enabled_sections(config)
+    check_libraries(s for s in sections if s in SUPPORTED)
     out: list[CommServer] = []
     for section, ref in SERVERS.items():
-        settings = getattr(config, section)
-        if not settings.enabled:
+        if section not in sections:
             continue
         module_name, _, cls_name = ref.partition(":")
         try:

@@ -10,7 +10,9 @@ import urllib.parse
 from pathlib import Path
 from typing import Any
 
+from ..comm import enabled_sections
 from ..comm.listen import ListenError, check_free
+from ..comm.versions import SUPPORTED, library_problems
 from ..image.tagtable import to_csv, to_markdown, to_table
 from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
@@ -47,6 +49,15 @@ def load_or_report(path: str) -> PlcConfig | None:
             print(issue, file=sys.stderr)
         print(f"{path}: {len(exc.issues)} error(s); nothing was started", file=sys.stderr)
         return None
+
+
+def report_libraries(cfg: PlcConfig) -> bool:
+    """Whether the libraries of the enabled comm servers are of supported versions; if not,
+    says so on stderr, one line each."""
+    problems = library_problems(s for s in enabled_sections(cfg) if s in SUPPORTED)
+    for line in problems:
+        print(line, file=sys.stderr)
+    return not problems
 
 
 def register(sub: Any) -> None:
@@ -122,6 +133,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     split = not (args.virtual or args.in_process or args.no_comm)
     if args.no_comm:
         cfg = with_overrides(cfg, modbus_enabled=False, opcua_enabled=False)
+    if not report_libraries(cfg):
+        return 1
     try:
         # built here in every mode: a program or driver that cannot bind is refused (exit 2)
         runtime = Runtime(cfg, clock, comm=not args.no_comm)
@@ -172,6 +185,8 @@ def cmd_check(args: argparse.Namespace) -> int:
             print(issue, file=sys.stderr)
         print(f"{args.config}: {len(exc.issues)} error(s)", file=sys.stderr)
         return 2
+    if not report_libraries(cfg):
+        return 1
     user = cfg.user_tags
     on_mb = sum(1 for t in user if t.modbus)
     print(

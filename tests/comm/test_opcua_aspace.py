@@ -158,6 +158,7 @@ def test_an_unwritable_cache_folder_costs_only_the_speed_up(
 async def test_the_server_uses_the_cache_on_its_second_start(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from plc_runtime.comm.opcua import compat
     from plc_runtime.comm.opcua.access import PlcUserManager
     from plc_runtime.comm.opcua.session import PlcInternalServer
 
@@ -166,11 +167,11 @@ async def test_the_server_uses_the_cache_on_its_second_start(
     await first.load_standard_address_space()
     folder = cache_dir()
     assert folder is not None and opcua_aspace._verify(folder) is None
-    assert not hasattr(first.aspace._nodes, "source")  # built in memory
+    assert compat.shelf_of(first.aspace) is None  # built in memory
     second = PlcInternalServer(PlcUserManager((), "read"))
     await second.load_standard_address_space()
     try:
-        assert hasattr(second.aspace._nodes, "source")  # read from the shelf
+        assert compat.shelf_of(second.aspace) is not None  # read from the shelf
         some = random.Random(3).sample(list(first.aspace.keys()), 100)
         for nodeid in some:
             assert _view(second.aspace, nodeid) == _view(first.aspace, nodeid)
@@ -179,4 +180,4 @@ async def test_the_server_uses_the_cache_on_its_second_start(
     monkeypatch.setenv(CACHE_ENV, "off")
     third = PlcInternalServer(PlcUserManager((), "read"))
     await third.load_standard_address_space()
-    assert not hasattr(third.aspace._nodes, "source")
+    assert compat.shelf_of(third.aspace) is None

@@ -32,6 +32,7 @@ from pathlib import Path
 import pytest
 from pymodbus.client import ModbusTcpClient
 
+from plc_runtime.comm.modbus import compat
 from plc_runtime.comm.modbus.server import ModbusServer
 from plc_runtime.comm.modbus.tcp import MAX_PENDING, SEND_BUFFER, _Handler
 from plc_runtime.image.tags import Snapshot
@@ -357,7 +358,7 @@ def _open_fds() -> int:
 
 def _handler_of(server: ModbusServer, not_in: frozenset[int] = frozenset()) -> _Handler | None:
     assert server.tcp is not None
-    handlers = [h for h in server.tcp.active_connections.values() if id(h) not in not_in]
+    handlers = [h for h in compat.connection_handlers(server.tcp) if id(h) not in not_in]
     return handlers[0] if handlers and isinstance(handlers[0], _Handler) else None
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import pytest
 
+from plc_runtime.comm.opcua import compat
 from plc_runtime.comm.passwords import hash_password
 from plc_runtime.project.loader import PlcConfig
 from tests.comm.opcua_client_worker import ClientProcess
@@ -77,10 +78,9 @@ def counts(rs: RunningServer) -> tuple[int, int, int]:
 
     async def read() -> tuple[int, int, int]:
         server = rs.server.server
-        assert server is not None and server.bserver is not None
-        iserver = server.iserver
-        return (len(iserver._external_sessions), len(server.bserver.clients),
-                len(iserver.subscription_service.subscriptions))
+        assert server is not None
+        return (compat.external_session_count(server), compat.open_connections(server),
+                compat.subscription_count(server))
 
     result: tuple[int, int, int] = rs.on_loop(read())
     return result

@@ -43,10 +43,10 @@ limit, an idle timeout, and spec-conformant quantity and FC5 value checks.
   them), however often it sends requests; so clients that never read cannot hold every
   connection slot. Delivered means acknowledged by the client's TCP (Linux ``SIOCOUTQ``).
 
-These hook into documented extension points (``custom_pdu``) and into
-``callback_new_connection`` / ``data_received`` / ``ServerRequestHandler.handle_request`` of
-pymodbus 3.16 (the connection's ``data_received`` takes over framing); the
-tests exercise each one over TCP, so a pymodbus change that breaks them fails loudly.
+These hook into documented extension points (``custom_pdu``) and into pymodbus internals
+(the connection handler, which takes over framing in ``data_received``); every internal is
+reached through ``compat`` (the one seam, contract-tested), and the tests exercise each one
+over TCP, so a pymodbus change that breaks them fails loudly.
 """
 
 from __future__ import annotations
@@ -77,24 +77,19 @@ from pymodbus.pdu.register_message import (
     ReadInputRegistersRequest,
     ReadInputRegistersResponse,
 )
-from pymodbus.server import ModbusTcpServer
-from pymodbus.server.requesthandler import ServerRequestHandler
 from pymodbus.simulator import SimDevice
 
 from ..listen import QuietListenErrors, bind_errno, listen_error
+from . import compat
 
 log = logging.getLogger("plc_runtime.comm.modbus")
 # pymodbus warns "Failed to start server" before we raise the sentence that says why
-logging.getLogger("pymodbus.logging").addFilter(QuietListenErrors())
+logging.getLogger(compat.LOGGER).addFilter(QuietListenErrors())
 
 Gate = Callable[[ModbusPDU], int | None]
 
 
-class _AnyQuantity:
-    """Mixin: decode any quantity; the gate answers 03 for one outside the spec."""
-
-    def verifyCount(self, max_count: int, count: int = -1) -> None:
-        return None
+_AnyQuantity = compat.AnyQuantity  # decode any quantity; the gate answers 03 outside the spec
 
 
 class ReadCoils(_AnyQuantity, ReadCoilsRequest):
@@ -134,8 +129,8 @@ class _ReadRegisters(_AnyQuantity):
     transaction_id: int
 
     async def datastore_update(self, context: Any, device_id: int) -> ModbusPDU:
-        values = await context.async_getValues(
-            device_id, self.function_code, self.address, self.count
+        values = await compat.read_datastore(
+            context, device_id, self.function_code, self.address, self.count
         )
         if isinstance(values, ExcCodes):
             return ExceptionResponse(self.function_code, values)
@@ -207,13 +202,13 @@ def pdu_length_ok(pdu: bytes) -> bool:
     return byte_count == want and len(pdu) == 6 + byte_count
 
 
-class _Handler(ServerRequestHandler):
+class _Handler(compat.ConnectionHandler):
     """One client connection: framing, gated requests in order, activity time, back-pressure."""
 
     server: GuardedTcpServer
 
     def __init__(self, owner: GuardedTcpServer) -> None:
-        super().__init__(owner, owner.trace_packet, owner.trace_pdu, owner.trace_connect)
+        super().__init__(owner)
         self.last_rx = time.monotonic()
         self.peer = "?"
         self._rx = b""  # our own buffer: pymodbus clears recv_buffer whenever it sends
@@ -255,21 +250,17 @@ class _Handler(ServerRequestHandler):
             return False
         return now - self.last_delivery > timeout_s
 
-    def callback_disconnected(self, exc: Exception | None) -> None:
+    def on_disconnected(self) -> None:
         self._pending.clear()
         self._rx = b""
         if self._worker is not None:
             self._worker.cancel()
-        super().callback_disconnected(exc)
 
     def data_received(self, data: bytes) -> None:
         if self._close_when_done or not self.transport:
             return  # after a bad header the rest of the stream has no frame boundaries
         self._rx += data
         self._parse()
-
-    def callback_data(self, data: bytes, addr: tuple[Any, ...] | None = None) -> int:
-        raise RuntimeError("the Modbus TCP handler frames its own data")  # data_received does
 
     # a client that does not read its answers: stop reading its requests until it does
     def pause_writing(self) -> None:
@@ -339,7 +330,7 @@ class _Handler(ServerRequestHandler):
             self.server.gate_refused(fc, ExcCodes.ILLEGAL_FUNCTION)
             self._pending.append(ExceptionResponse(fc, ExcCodes.ILLEGAL_FUNCTION, unit, tid))
             return
-        request = self.server.decoder.decode(pdu) if pdu_length_ok(pdu) else None
+        request = compat.decode_request(self.server, pdu) if pdu_length_ok(pdu) else None
         if request is None:
             self.server.malformed_pdus += 1
             log.debug("Modbus: FC%d PDU of %d bytes is malformed: %s", fc, len(pdu), pdu.hex())
@@ -356,7 +347,7 @@ class _Handler(ServerRequestHandler):
                 if isinstance(pdu, ExceptionResponse):
                     self.server_send(pdu, None)
                 else:
-                    self.last_pdu, self.last_addr = pdu, None
+                    compat.set_request(self, pdu)
                     await self.handle_request()
                 if not self._pending:
                     self._parse()  # frames that waited in the buffer while the queue was full
@@ -366,7 +357,7 @@ class _Handler(ServerRequestHandler):
                 self.close()
 
     async def handle_request(self) -> None:
-        pdu = self.last_pdu
+        pdu = compat.current_request(self)
         if pdu is None:
             return
         code = self.server.gate(pdu)
@@ -376,10 +367,10 @@ class _Handler(ServerRequestHandler):
         response = ExceptionResponse(pdu.function_code, code)
         response.transaction_id = pdu.transaction_id
         response.dev_id = pdu.dev_id
-        self.server_send(response, self.last_addr)
+        self.server_send(response, None)
 
 
-class GuardedTcpServer(ModbusTcpServer):
+class GuardedTcpServer(compat.TcpServer):
     """``ModbusTcpServer`` with a request gate, a connection limit and an idle timeout.
 
     Must be created inside the event loop that serves it.
@@ -412,11 +403,11 @@ class GuardedTcpServer(ModbusTcpServer):
         self.unknown_function_codes += 1
         log.debug("Modbus: unknown function code %d refused (%02X)", function_code, code)
 
-    def callback_new_connection(self) -> _Handler:
+    def new_connection(self) -> _Handler:
         return _Handler(self)
 
     def on_connection(self, handler: _Handler) -> None:
-        if len(self.active_connections) > self.max_connections:
+        if len(compat.connection_handlers(self)) > self.max_connections:
             self.refused_connections += 1
             log.warning(
                 "Modbus: refused connection from %s: max_connections = %d reached",
@@ -429,7 +420,7 @@ class GuardedTcpServer(ModbusTcpServer):
 
     @property
     def connections(self) -> int:
-        return len(self.active_connections)
+        return len(compat.connection_handlers(self))
 
     @property
     def bound_address(self) -> tuple[str, int]:
@@ -442,13 +433,13 @@ class GuardedTcpServer(ModbusTcpServer):
 
     async def start(self) -> None:
         """Listen; returns once listening. OSError if the address cannot be used."""
-        host, port = self.comm_params.source_address or ("", 0)
+        host, port = compat.listen_address(self) or ("", 0)
         try:
             await self.serve_forever(background=True)
         except RuntimeError as exc:  # pymodbus keeps the OSError to itself: bind to learn why
             code = bind_errno(host, port)
             raise listen_error("Modbus TCP", host, port, "--modbus-port", code) from exc
-        self._listener = self.transport
+        self._listener = compat.listener(self)
         self._reaper = asyncio.create_task(self._reap_idle(), name="modbus idle timeout")
 
     async def stop(self) -> None:
@@ -469,7 +460,7 @@ class GuardedTcpServer(ModbusTcpServer):
         while True:
             await asyncio.sleep(period)
             now = time.monotonic()
-            for handler in list(self.active_connections.values()):
+            for handler in compat.connection_handlers(self):
                 if not isinstance(handler, _Handler):
                     continue
                 if now - handler.last_rx > self.idle_timeout_s:

@@ -24,7 +24,6 @@ import hashlib
 import json
 import logging
 import os
-import shelve
 import shutil
 import sys
 import tempfile
@@ -32,6 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import asyncua
+
+from . import compat
 
 __all__ = ["CACHE_ENV", "build_cache", "cache_dir", "close_cache", "load_cache"]
 
@@ -119,8 +120,8 @@ def load_cache(aspace: Any, folder: Path) -> bool:
 
 def close_cache(aspace: Any) -> None:
     """Close the shelf an address space was loaded from (its file handles), if any."""
-    source = getattr(getattr(aspace, "_nodes", None), "source", None)
-    if isinstance(source, shelve.Shelf):
+    source = compat.shelf_of(aspace)
+    if source is not None:
         with contextlib.suppress(Exception):
             source.close()
 
@@ -162,21 +163,20 @@ def main() -> int:
     does this at build time, so its first start is as fast as the others)."""
     import asyncio
 
-    from asyncua.server.internal_server import InternalServer
-
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     logging.getLogger("asyncua").setLevel(logging.WARNING)
     folder = cache_dir()
     if folder is None:
         log.error("the cache is turned off (%s=off)", CACHE_ENV)
         return 1
-    probe = InternalServer()
-    if load_cache(probe.aspace, folder):
-        close_cache(probe.aspace)
+    probe = compat.new_internal_server()
+    aspace = compat.address_space(probe)
+    if load_cache(aspace, folder):
+        close_cache(aspace)
         log.info("address space cache in %s is in place and intact", folder)
         return 0
-    asyncio.run(InternalServer.load_standard_address_space(probe, None))
-    if not build_cache(probe.aspace, folder):
+    asyncio.run(probe.load_standard_address_space(None))
+    if not build_cache(aspace, folder):
         return 1
     log.info("address space cache written to %s", folder)
     return 0

@@ -33,9 +33,8 @@ from typing import Any
 
 import aiosqlite
 from asyncua import ua
-from asyncua.common.utils import Buffer
-from asyncua.server.history_sql import HistorySQLite
-from asyncua.ua.ua_binary import variant_from_binary, variant_to_binary
+
+from . import compat
 
 __all__ = ["PAGE_MAX", "PlcHistory", "RawQuery"]
 
@@ -73,7 +72,7 @@ def _parse_ts(text: str | None) -> datetime | None:
     return dt if dt.tzinfo is not None else dt.replace(tzinfo=UTC)
 
 
-class PlcHistory(HistorySQLite):
+class PlcHistory(compat.HistorySQLiteBase):
     """asyncua's SQLite history storage with batched writes (see the module docstring)."""
 
     def __init__(
@@ -102,13 +101,13 @@ class PlcHistory(HistorySQLite):
 
     async def init(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = await aiosqlite.connect(self._db_file)
-        await self._db.execute("PRAGMA journal_mode=WAL")
-        await self._db.execute("PRAGMA synchronous=NORMAL")
+        self.db = await aiosqlite.connect(self.db_file)
+        await self.db.execute("PRAGMA journal_mode=WAL")
+        await self.db.execute("PRAGMA synchronous=NORMAL")
         self._task = asyncio.create_task(self._flush_loop(), name="opcua-history")
 
     async def stop(self) -> None:
-        if self._db is None or self._stopped:  # never initialised, or stopped already
+        if self.db is None or self._stopped:  # never initialised, or stopped already
             return                               # (asyncua stops it when start fails, and again)
         self._stopped = True
         if self._task is not None:
@@ -127,18 +126,18 @@ class PlcHistory(HistorySQLite):
             conn.close()
         self._reader_conns.clear()
 
-    def _get_table_name(self, node_id: ua.NodeId) -> str:
+    def table_name(self, node_id: ua.NodeId) -> str:
         return f"{node_id.NamespaceIndex}_{node_id.Identifier}"
 
     async def new_historized_node(
         self, node_id: ua.NodeId, period: timedelta | None, count: int = 0
     ) -> None:
         await super().new_historized_node(node_id, period, count)
-        table = self._get_table_name(node_id)
-        await self._db.execute(
+        table = self.table_name(node_id)
+        await self.db.execute(
             f'CREATE INDEX IF NOT EXISTS "{table}_src" ON "{table}" (SourceTimestamp)'
         )
-        await self._db.commit()
+        await self.db.commit()
         self._known.add(node_id)
 
     def alias(self, alias_id: ua.NodeId, node_id: ua.NodeId) -> None:
@@ -160,7 +159,7 @@ class PlcHistory(HistorySQLite):
             status,
             str(var.Value),
             var.VariantType.name,
-            variant_to_binary(var),
+            compat.variant_to_bytes(var),
         )
         self._buffer.setdefault(nodeid, []).append(row)
         if dv.SourceTimestamp is not None:
@@ -188,16 +187,16 @@ class PlcHistory(HistorySQLite):
             return
         buffer, self._buffer = self._buffer, {}
         for nodeid, rows in buffer.items():
-            table = self._get_table_name(nodeid)
-            await self._db.executemany(
+            table = self.table_name(nodeid)
+            await self.db.executemany(
                 f'INSERT INTO "{table}" VALUES (NULL, ?, ?, ?, ?, ?, ?)', rows
             )
             newest = self._newest.get(nodeid)
             if newest is not None:
-                await self._db.execute(
+                await self.db.execute(
                     f'DELETE FROM "{table}" WHERE SourceTimestamp < ?', (_ts(newest - self.period),)
                 )
-        await self._db.commit()
+        await self.db.commit()
 
     async def read_node_history(
         self, node_id: ua.NodeId, start: datetime | None, end: datetime | None, nb_values: int
@@ -240,9 +239,9 @@ class PlcHistory(HistorySQLite):
     ) -> tuple[list[ua.DataValue], Cursor | None]:
         conn: sqlite3.Connection | None = getattr(self._local, "conn", None)
         if conn is None:
-            conn = self._local.conn = sqlite3.connect(self._db_file)
+            conn = self._local.conn = sqlite3.connect(self.db_file)
             self._reader_conns.append(conn)
-        table = self._get_table_name(query.node)
+        table = self.table_name(query.node)
         cmp, order = ("<", "DESC") if query.descending else (">", "ASC")
         where = "SourceTimestamp BETWEEN ? AND ?"
         args: list[Any] = [_ts(query.lo), _ts(query.hi)]
@@ -264,7 +263,7 @@ class PlcHistory(HistorySQLite):
     @staticmethod
     def _datavalue(row: Any) -> ua.DataValue:
         return ua.DataValue(
-            variant_from_binary(Buffer(row[3])),
+            compat.variant_from_bytes(row[3]),
             StatusCode=ua.StatusCode(row[2]),
             SourceTimestamp=_parse_ts(row[1]),
             ServerTimestamp=_parse_ts(row[0]),

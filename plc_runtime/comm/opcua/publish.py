@@ -11,7 +11,8 @@ the scan its value changed is not published (nor historized) twice.
 
 The values are stored into the nodes' Value attributes directly and the node's data-change
 callbacks are awaited, as ``AddressSpace.write_attribute_value`` does, minus its per-call
-lookups and type checks (the variant types are right by construction).
+lookups and type checks (the variant types are right by construction); ``compat`` holds
+the asyncua internals this takes (``value_attribute``, ``store_value``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from asyncua import ua
 
 from ...image.iectypes import IecType
 from ...image.tags import Layout, Snapshot
+from . import compat
 from .model import IEC_VARIANT
 
 __all__ = ["HistorySink", "PublishedValue", "Publisher"]
@@ -101,7 +103,7 @@ class Publisher:
                     slot.dtype, [None] * counts[slot.dtype], conv, spec.type.is_float
                 )
             ids = list(nodeids)
-            attvals = tuple(aspace[nid].attributes[ua.AttributeIds.Value] for nid in ids)
+            attvals = tuple(compat.value_attribute(aspace, nid) for nid in ids)
             g.entries[slot.index] = _Entry(
                 name, IEC_VARIANT[spec.type], attvals, ids[0] if spec.history else None
             )
@@ -170,9 +172,9 @@ class Publisher:
 
     async def _store(self, e: _Entry, dv: ua.DataValue) -> None:
         for av in e.attvals:
-            av.value = dv
-            if av.datachange_callbacks:
-                for handle, cb in list(av.datachange_callbacks.items()):
+            callbacks = compat.store_value(av, dv)
+            if callbacks:
+                for handle, cb in list(callbacks.items()):
                     try:
                         await cb(handle, dv)
                     except Exception:  # one broken monitored item must not stop publishing

@@ -22,11 +22,11 @@ from typing import Any
 
 from asyncua import Server, ua
 from asyncua.crypto.permission_rules import User, UserRole
-from asyncua.crypto.security_policies import SECURITY_POLICY_TYPE_MAP
 
 from ...project.loader import PlcConfig
 from .. import Gateway
 from ..ack import WriteDoor
+from . import compat
 from .access import PlcPermissions, PlcUserManager, rights_of
 from .aspace import close_cache
 from .gate import MethodGate, WriteGate
@@ -112,7 +112,7 @@ class OpcuaServer:
                 self.config.project.data_dir / HISTORY_FILE,
                 timedelta(seconds=st.history_period_s),
             )
-            iserver.history_manager.set_storage(self.history)
+            compat.set_history_storage(server, self.history)
         self.server = server
         try:
             await server.init()
@@ -123,8 +123,7 @@ class OpcuaServer:
         except BaseException:
             await self._shutdown()
             raise
-        assert server.bserver is not None
-        self.port = server.bserver.port
+        self.port = compat.listening_port(server)
         self._task = asyncio.create_task(self._publish_loop(), name="opcua-publish")
         log.info(
             "OPC UA server on %s (security: %s; anonymous: %s; %d user(s); ns=%d %s)",
@@ -151,7 +150,7 @@ class OpcuaServer:
                 try:
                     await server.stop()
                 finally:
-                    close_cache(server.iserver.aspace)
+                    close_cache(compat.address_space(server))
         finally:
             self._scoped.close()
 
@@ -172,8 +171,7 @@ class OpcuaServer:
             tokens.append(ua.UserNameIdentityToken)
         server.set_identity_tokens(tokens)
         if creds is not None:
-            server.iserver.certificate = creds.certificate
-            server.iserver.private_key = creds.private_key
+            compat.set_credentials(server, creds.certificate, creds.private_key)
         if st.trusted_clients is not None:
             validator, count = await trusted_client_validator(st.trusted_clients)
             self._scoped.enter_context(quiet_validator_logs())
@@ -211,8 +209,8 @@ class OpcuaServer:
         self.ns = await server.register_namespace(self.settings.namespace)
         snap = self.gateway.snapshot()
         plan = self.plan = plan_model(self.config, self.ns, snap, self.publish_interval_ms)
-        await add_model(server.iserver.isession, plan)
-        aspace = server.iserver.aspace
+        await add_model(compat.internal_session(server), plan)
+        aspace = compat.address_space(server)
         write_gate = WriteGate(self.door, plan.node_tags, lambda nodeid: nodeid in aspace)
         program_tasks = {p: t.name for t in self.config.tasks for p in t.programs}
         method_gate = MethodGate(self.door, plan.methods, program_tasks)
@@ -226,7 +224,7 @@ class OpcuaServer:
                     await self.history.new_historized_node(primary, period)
                     for pin in pins:
                         self.history.alias(pin, primary)
-        self.publisher = Publisher(server.iserver.aspace, snap.layout, plan.tag_nodes, self.history)
+        self.publisher = Publisher(aspace, snap.layout, plan.tag_nodes, self.history)
         await self.publisher.publish(snap)
         iserver: PlcInternalServer = server.iserver
         iserver.write_gate = write_gate
@@ -244,10 +242,9 @@ class OpcuaServer:
         return call
 
     def _check_endpoints(self, server: Server) -> None:
-        offered = {e.SecurityPolicyUri for e in server.iserver.endpoints}
+        offered = compat.offered_policy_uris(server)
         for s in self.settings.security:
-            policy = SECURITY_POLICY_TYPE_MAP[POLICIES[s]][0]
-            if policy.URI not in offered:
+            if compat.policy_uri(POLICIES[s]) not in offered:
                 raise OpcuaSecurityError(
                     f"comm.opcua.security: the {s} endpoint could not be created "
                     "(no usable certificate)"
@@ -268,11 +265,11 @@ class OpcuaServer:
         if server is None:
             return
         now = datetime.now(UTC)
-        iserver = server.iserver
-        status = copy.copy(await iserver.server_status_node.read_value())
+        status_node, time_node = compat.status_nodes(server)
+        status = copy.copy(await status_node.read_value())
         status.CurrentTime = now
-        await iserver.server_status_node.write_value(status)
-        await iserver.current_time_node.write_value(now)
+        await status_node.write_value(status)
+        await time_node.write_value(now)
 
     async def _publish_loop(self) -> None:
         loop = asyncio.get_running_loop()

@@ -19,10 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from asyncua import ua
-from asyncua.crypto.permission_rules import User, UserRole
-from asyncua.server.internal_server import InternalServer
-from asyncua.server.internal_session import InternalSession
 
+from . import compat
 from .access import rights_of
 from .aspace import build_cache, cache_dir, load_cache
 from .gate import MethodGate, WriteGate
@@ -36,7 +34,7 @@ _USER_EXECUTABLE = ua.AttributeIds.UserExecutable
 _CURRENT_WRITE = ua.AccessLevel.CurrentWrite.mask
 
 
-class PlcSession(InternalSession):
+class PlcSession(compat.SessionBase):
     iserver: PlcInternalServer
 
     def _who(self) -> str:
@@ -99,15 +97,15 @@ class PlcSession(InternalSession):
         return results
 
 
-class PlcInternalServer(InternalServer):
+class PlcInternalServer(compat.InternalServerBase):
     """Creates ``PlcSession`` sessions; the gates are set once the model is built."""
 
+    session_class = PlcSession
+
     def __init__(self, user_manager: Any) -> None:
-        super().__init__(user_manager=user_manager)
-        self.allow_remote_admin = False
         # a client that vanishes leaves its session (and subscriptions, still sampled) until
         # the session timeout; asyncua grants up to 10 min, a PLC keeps it short
-        self.max_session_timeout_ms = MAX_SESSION_TIMEOUT_S * 1000
+        super().__init__(user_manager, max_session_timeout_s=MAX_SESSION_TIMEOUT_S)
         self.write_gate: WriteGate | None = None
         self.method_gate: MethodGate | None = None
         self.history_service: HistoryService | None = None
@@ -119,19 +117,8 @@ class PlcInternalServer(InternalServer):
         if shelf_file is not None or folder is None:
             await super().load_standard_address_space(shelf_file)
             return
-        if await asyncio.to_thread(load_cache, self.aspace, folder):
+        aspace = compat.address_space(self)
+        if await asyncio.to_thread(load_cache, aspace, folder):
             return
         await super().load_standard_address_space(None)
-        await asyncio.to_thread(build_cache, self.aspace, folder)
-
-    def create_session(
-        self, name: str, user: User | None = None, external: bool = False
-    ) -> InternalSession:
-        return PlcSession(
-            self,
-            self.aspace,
-            self.subscription_service,
-            name,
-            user=user if user is not None else User(role=UserRole.Anonymous),
-            external=external,
-        )
+        await asyncio.to_thread(build_cache, aspace, folder)

@@ -11,41 +11,36 @@ lower) or smaller than a header closes the connection at once, before anything i
 does a message type a client does not send (asyncua logs a traceback for each such chunk
 and keeps the connection; OPC UA Part 6 closes it).
 
-asyncua has no hook for the protocol class; ``PlcUaServer`` gives the ``BinaryServer`` that
-``Server.start()`` creates this protocol factory when it is assigned to ``server.bserver``.
+asyncua has no hook for the protocol class; ``PlcUaServer`` gets it in through
+``compat.ServerWithProtocol`` (the one seam to asyncua's internals).
 """
 
 from __future__ import annotations
 
 import logging
-from typing import Any
-
-from asyncua import Server
-from asyncua.server.binary_server_asyncio import BinaryServer, OPCUAProtocol
 
 from ..listen import QuietListenErrors, listen_error
+from . import compat
 
 __all__ = ["GuardedProtocol", "PlcUaServer"]
 
 log = logging.getLogger("plc_runtime.comm.opcua")
 # asyncua logs "error starting server" with the traceback of what we raise as one sentence
-logging.getLogger("asyncua.server.server").addFilter(QuietListenErrors())
+logging.getLogger(compat.SERVER_LOGGER).addFilter(QuietListenErrors())
 
 _HEADER = 8  # MessageType (3), ChunkType (1), MessageSize (4, little-endian, header included)
 _CLIENT_MESSAGES = frozenset({b"HEL", b"OPN", b"MSG", b"CLO"})  # what a client sends (Part 6)
 _CHUNK_TYPES = frozenset({b"F", b"C", b"A"})  # final, continued, abort
 
 
-class GuardedProtocol(OPCUAProtocol):
+class GuardedProtocol(compat.ConnectionProtocol):
     """One OPC UA TCP connection that refuses oversized chunks before buffering them."""
-
-    _buffer: bytes  # asyncua's: what arrived and is not yet a whole chunk
 
     def data_received(self, data: bytes) -> None:
         if self.transport is None:
             return
         limit = int(self.limits.max_recv_buffer)
-        buf = self._buffer + data  # the headers of every chunk that starts in here
+        buf = self.buffered + data  # the headers of every chunk that starts in here
         pos = 0
         while len(buf) - pos >= _HEADER:
             kind, chunk = bytes(buf[pos : pos + 3]), buf[pos + 3 : pos + 4]
@@ -63,12 +58,16 @@ class GuardedProtocol(OPCUAProtocol):
 
     def _refuse(self, what: str) -> None:
         log.warning("OPC UA: closing connection from %s: %s", self.peer_name, what)
-        self._buffer = b""
+        self.drop_buffered()
         if self.transport is not None:
             self.transport.close()
 
 
-class _GuardedBinaryServer(BinaryServer):
+class _GuardedBinaryServer(compat.BinaryServerBase):
+    """Makes ``GuardedProtocol`` connections; a port it cannot bind says why in one line."""
+
+    protocol_class = GuardedProtocol
+
     async def start(self) -> None:
         try:
             await super().start()
@@ -76,26 +75,8 @@ class _GuardedBinaryServer(BinaryServer):
             host, port = str(self.hostname or "0.0.0.0"), int(self.port or 0)
             raise listen_error("OPC UA", host, port, "--opcua-port", exc.errno) from exc
 
-    def _make_protocol(self) -> OPCUAProtocol:
-        return GuardedProtocol(
-            iserver=self.iserver,
-            policies=self._policies,
-            clients=self.clients,
-            closing_tasks=self.closing_tasks,
-            limits=self.limits,
-        )
 
-
-class PlcUaServer(Server):
+class PlcUaServer(compat.ServerWithProtocol):
     """asyncua's ``Server`` whose binary server uses ``GuardedProtocol``."""
 
-    @property
-    def bserver(self) -> BinaryServer | None:
-        return self._plc_bserver
-
-    @bserver.setter
-    def bserver(self, value: BinaryServer | None) -> None:
-        # Server.start() assigns the BinaryServer, then starts it: swap in our factory
-        if value is not None and type(value) is BinaryServer:
-            value.__class__ = _GuardedBinaryServer
-        self._plc_bserver: Any = value
+    binary_server_class = _GuardedBinaryServer

@@ -25,11 +25,11 @@ from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
 
 from asyncua import ua
-from asyncua.common.utils import ServiceError
 from asyncua.crypto.truststore import TrustStore
 from asyncua.crypto.validator import CertificateValidator, CertificateValidatorOptions
 from cryptography import x509
 
+from . import compat
 from .security import OpcuaSecurityError
 
 __all__ = ["CERT_SUFFIXES", "quiet_validator_logs", "trusted_client_validator"]
@@ -38,7 +38,7 @@ log = logging.getLogger("plc_runtime.comm.opcua")
 
 CERT_SUFFIXES = (".der", ".pem")  # the files asyncua's TrustStore reads
 Validator = Callable[[x509.Certificate, ua.ApplicationDescription], Awaitable[None]]
-VALIDATOR_LOGGERS = ("asyncuagds.validate", "asyncua.crypto.validator")
+VALIDATOR_LOGGERS = compat.VALIDATOR_LOGGERS
 
 _in_our_check = contextvars.ContextVar("plc_runtime_opcua_trust_check", default=False)
 
@@ -121,7 +121,7 @@ async def trusted_client_validator(folder: Path) -> tuple[Validator, int]:
         token = _in_our_check.set(True)
         try:
             await checker.validate(cert, app)
-        except ServiceError as exc:
+        except compat.ServiceError as exc:
             name = ua.StatusCode(exc.code).name
             log.warning(
                 "OPC UA: client certificate of %s (%s, %s) refused: %s; trusted are the "
