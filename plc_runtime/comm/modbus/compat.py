@@ -19,7 +19,7 @@ version this module was written against (``versions.py`` refuses to start on ano
   ``datastore_update(context, device_id)`` is given (a ``SimCore``);
 * the name of the logger pymodbus logs to (``pymodbus.logging.Log``).
 
-``tests/comm/test_compat_contracts.py`` checks each one, so an upgrade that moves one fails
+``tests/comm/test_compat_modbus.py`` checks each one, so an upgrade that moves one fails
 with a sentence naming it.
 """
 

@@ -27,7 +27,7 @@ and ``versions.py`` refuses to start on another:
   ``ServiceError`` (``asyncua.common.utils``), which a refused certificate raises;
 * ``SECURITY_POLICY_TYPE_MAP`` (a policy type to its URI).
 
-``tests/comm/test_compat_contracts.py`` checks each one, so an upgrade that moves one fails
+``tests/comm/test_compat_opcua.py`` checks each one, so an upgrade that moves one fails
 with a sentence naming it.
 """
 
