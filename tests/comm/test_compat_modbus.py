@@ -253,3 +253,13 @@ async def test_pymodbus_connection_hooks_over_tcp() -> None:
         await server.shutdown()
 
 
+def test_pymodbus_logger_name() -> None:
+    from pymodbus.logging import Log
+
+    from plc_runtime.comm.modbus import compat
+
+    needs(
+        getattr(getattr(Log, "_logger", None), "name", None) == compat.LOGGER,
+        f"the logger of pymodbus' Log ({compat.LOGGER!r})",
+        "modbus compat.LOGGER (tcp's filter of listen errors)",
+    )

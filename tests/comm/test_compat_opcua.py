@@ -58,7 +58,8 @@ async def test_asyncua_binary_server_attributes() -> None:
     from plc_runtime.comm.opcua import compat
 
     bserver = BinaryServer(compat.new_internal_server(), "127.0.0.1", 0, TransportLimits())
-    for name in ("_policies", "clients", "closing_tasks", "limits", "iserver", "port"):
+    for name in ("_policies", "clients", "closing_tasks", "limits", "iserver", "port",
+                 "hostname"):  # fmt: skip
         needs(hasattr(bserver, name), f"BinaryServer.{name}", "opcua compat.make_protocol")
     proto = compat.make_protocol(bserver, compat.ConnectionProtocol)
     needs(proto.policies is bserver._policies and proto.clients is bserver.clients,
@@ -104,8 +105,11 @@ async def test_asyncua_connections_get_the_protocol_class(tmp_path: Path) -> Non
             made.append(self)
             super().connection_made(transport)
 
-    class Server(compat.ServerWithProtocol):
+    class Binary(compat.BinaryServerBase):
         protocol_class = Recorder
+
+    class Server(compat.ServerWithProtocol):
+        binary_server_class = Binary
 
     server = Server()
     await server.init()
@@ -113,7 +117,8 @@ async def test_asyncua_connections_get_the_protocol_class(tmp_path: Path) -> Non
     server.set_endpoint("opc.tcp://127.0.0.1:0/contract/")
     await server.start()
     try:
-        needs(isinstance(server.bserver, BinaryServer), "Server.bserver", "opcua compat")
+        needs(type(server.bserver) is Binary and isinstance(server.bserver, BinaryServer),
+              "Server.bserver", "opcua compat.ServerWithProtocol")  # fmt: skip
         port = compat.listening_port(server)
         needs(port > 0, "BinaryServer.port (the real port when asked for 0)",
               "opcua compat.listening_port")  # fmt: skip
@@ -361,12 +366,18 @@ def test_asyncua_variant_binary() -> None:
     assert compat.variant_to_bytes(ua.Variant(3.25, ua.VariantType.Double))[0] == 11
 
 
-def test_asyncua_validator_loggers_and_service_error() -> None:
+def test_asyncua_logger_names_and_service_error() -> None:
     import asyncua.crypto.truststore as truststore
     import asyncua.crypto.validator as validator
+    import asyncua.server.server as server
 
     from plc_runtime.comm.opcua import compat
 
+    needs(
+        getattr(getattr(server, "_logger", None), "name", None) == compat.SERVER_LOGGER,
+        f"the logger of asyncua.server.server ({compat.SERVER_LOGGER!r})",
+        "opcua compat.SERVER_LOGGER (transport's filter of listen errors)",
+    )
     for module in (truststore, validator):
         logger = getattr(module, "_logger", None)
         needs(
