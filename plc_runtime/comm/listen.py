@@ -8,12 +8,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import logging
 import os
 import socket
+from collections.abc import Iterator
 
-__all__ = ["ListenError", "QuietListenErrors", "bind_errno", "check_free", "listen_error"]
+__all__ = [
+    "ListenError",
+    "QuietListenErrors",
+    "bind_errno",
+    "check_free",
+    "listen_error",
+    "quiet_listen_errors",
+]
 
 _REASONS = {
     errno.EADDRINUSE: "address already in use",
@@ -87,3 +96,16 @@ class QuietListenErrors(logging.Filter):
         if isinstance(exc, ListenError):
             return False
         return not record.getMessage().startswith("Failed to start server")
+
+
+@contextlib.contextmanager
+def quiet_listen_errors(logger_name: str) -> Iterator[None]:
+    """``QuietListenErrors`` on a library's logger while a server starts, and only then, so
+    the rest of the process keeps the library's log as it is."""
+    flt = QuietListenErrors()
+    logger = logging.getLogger(logger_name)
+    logger.addFilter(flt)
+    try:
+        yield
+    finally:
+        logger.removeFilter(flt)

@@ -79,12 +79,10 @@ from pymodbus.pdu.register_message import (
 )
 from pymodbus.simulator import SimDevice
 
-from ..listen import QuietListenErrors, bind_errno, listen_error
+from ..listen import bind_errno, listen_error, quiet_listen_errors
 from . import compat
 
 log = logging.getLogger("plc_runtime.comm.modbus")
-# pymodbus warns "Failed to start server" before we raise the sentence that says why
-logging.getLogger(compat.LOGGER).addFilter(QuietListenErrors())
 
 Gate = Callable[[ModbusPDU], int | None]
 
@@ -435,7 +433,9 @@ class GuardedTcpServer(compat.TcpServer):
         """Listen; returns once listening. OSError if the address cannot be used."""
         host, port = compat.listen_address(self) or ("", 0)
         try:
-            await self.serve_forever(background=True)
+            # pymodbus warns "Failed to start server" before we raise the sentence that says why
+            with quiet_listen_errors(compat.LOGGER):
+                await self.serve_forever(background=True)
         except RuntimeError as exc:  # pymodbus keeps the OSError to itself: bind to learn why
             code = bind_errno(host, port)
             raise listen_error("Modbus TCP", host, port, "--modbus-port", code) from exc

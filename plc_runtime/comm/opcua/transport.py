@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import logging
 
-from ..listen import QuietListenErrors, listen_error
+from ..listen import listen_error, quiet_listen_errors
 from . import compat
 
 __all__ = ["GuardedProtocol", "PlcUaServer"]
 
 log = logging.getLogger("plc_runtime.comm.opcua")
-# asyncua logs "error starting server" with the traceback of what we raise as one sentence
-logging.getLogger(compat.SERVER_LOGGER).addFilter(QuietListenErrors())
 
 _HEADER = 8  # MessageType (3), ChunkType (1), MessageSize (4, little-endian, header included)
 _CLIENT_MESSAGES = frozenset({b"HEL", b"OPN", b"MSG", b"CLO"})  # what a client sends (Part 6)
@@ -80,3 +78,9 @@ class PlcUaServer(compat.ServerWithProtocol):
     """asyncua's ``Server`` whose binary server uses ``GuardedProtocol``."""
 
     binary_server_class = _GuardedBinaryServer
+
+    async def start(self) -> None:
+        # asyncua logs "error starting server" with the traceback of what we raise as one
+        # sentence; quiet only while starting
+        with quiet_listen_errors(compat.SERVER_LOGGER):
+            await super().start()
