@@ -75,6 +75,8 @@ def register(sub: Any) -> None:
                    help="listen address of both servers (default from the project: 127.0.0.1)")
     p.add_argument("--modbus-port", type=port, metavar="N", help="override comm.modbus.port")
     p.add_argument("--opcua-port", type=port, metavar="N", help="override the OPC UA port")
+    p.add_argument("--mqtt-broker", metavar="URL",
+                   help="publish Sparkplug B to this broker (mqtt://HOST:PORT); turns comm.mqtt on")
     p.add_argument("--no-comm", action="store_true", help="run without Modbus/OPC UA servers")
     p.add_argument("--in-process", action="store_true",
                    help="engine and comm servers in one process (default: separate processes "
@@ -121,6 +123,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             modbus_port=args.modbus_port,
             opcua_port=args.opcua_port,
             host=args.host,
+            mqtt_broker=args.mqtt_broker,
         )
     except ValueError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)

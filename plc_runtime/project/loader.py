@@ -18,6 +18,7 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import ValidationError
 
 from ..image.systags import system_tag_specs
+from ..image.tagspec import TagSpec
 from ..io import resolve_driver
 from ..program.api import resolve_program_class
 from ..program.params import build_params, suggest
@@ -27,6 +28,7 @@ from .model import (
     InstanceSpec,
     IoSpec,
     ModbusSettings,
+    MqttSettings,
     OpcuaSettings,
     PlcConfig,
     ProgramSpec,
@@ -34,6 +36,7 @@ from .model import (
     TaskSpec,
     UserSpec,
     Where,
+    broker_url_ok,
     with_overrides,
 )
 from .report import Reporter, article, describe
@@ -49,6 +52,7 @@ __all__ = [
     "InstanceSpec",
     "IoSpec",
     "ModbusSettings",
+    "MqttSettings",
     "OpcuaSettings",
     "PlcConfig",
     "ProgramSpec",
@@ -184,6 +188,7 @@ class _Loader:
         project = self.build_project(data.get("project") or {})
         modbus = self.build_modbus(data.get("comm", {}).get("modbus") or {})
         opcua = self.build_opcua(data.get("comm", {}).get("opcua") or {}, project)
+        mqtt_data = data.get("comm", {}).get("mqtt") or {}
         programs = self.build_programs(data.get("programs") or [])
         # names declared in 'programs', loaded or not: a task naming a program whose class
         # failed to load is not told the program does not exist
@@ -201,6 +206,7 @@ class _Loader:
         instances = self.build_instances(
             data.get("instances") or [], {t.name for t in all_tags}, declared
         )
+        mqtt = self.build_mqtt(mqtt_data, project, all_tags)
         io = self.build_io(data.get("io") or {})
         write_timeout_ms = self.build_write_timeout(data.get("comm") or {}, tasks)
         if self.report.issues or io is None:
@@ -215,6 +221,7 @@ class _Loader:
             opcua=opcua,
             tags=tuple(all_tags),
             instances=tuple(instances),
+            mqtt=mqtt,
             write_timeout_ms=write_timeout_ms,
             tag_where=self.tag_rules.tag_where,
         )
@@ -267,6 +274,56 @@ class _Loader:
                 )
         fields = {k: d[k] for k in d}
         return ModbusSettings(**fields)
+
+    def build_mqtt(
+        self, d: dict[str, Any], project: ProjectSettings, tags: list[TagSpec]
+    ) -> MqttSettings:
+        base: YPath = ("comm", "mqtt")
+        default = MqttSettings(edge_node_id=project.name)
+        if self.report.is_bad(base):
+            return default
+        broker = d.get("broker", default.broker)
+        if not broker_url_ok(broker):
+            self.report.err((*base, "broker"),
+                            f"'{broker}' is not an MQTT broker URL; write mqtt://HOST:PORT, "
+                            "e.g. mqtt://127.0.0.1:1883 (mqtts:// is not supported yet)")
+        by_name = {t.name: t for t in tags}
+        deadband = d.get("deadband", 0.0)
+        per_tag: dict[str, float] = {}
+        if isinstance(deadband, dict):
+            per_tag = {k: float(v) for k, v in deadband.items() if k != "default"}
+            deadband = deadband.get("default", 0.0)
+            for name in per_tag:
+                if name not in by_name:
+                    self.report.err((*base, "deadband", name), f"no tag '{name}' is declared")
+        accept = d.get("accept_commands", False)
+        if isinstance(accept, list):
+            for i, name in enumerate(accept):
+                tag = by_name.get(name)
+                if tag is None:
+                    self.report.err((*base, "accept_commands", i), f"no tag '{name}' is declared")
+                elif not tag.writable:
+                    self.report.err((*base, "accept_commands", i),
+                                    f"tag '{name}' is not access: readwrite")
+            accept = tuple(accept)
+        edge = d.get("edge_node_id", project.name)
+        if any(c in edge for c in "/+#"):
+            self.report.err((*base, "edge_node_id"),
+                            f"'{edge}' cannot be a Sparkplug id: no '/', '+' or '#' (set "
+                            "comm.mqtt.edge_node_id, the default is the project name)")
+        return MqttSettings(
+            enabled=d.get("enabled", False),
+            broker=broker,
+            username=d.get("username", ""),
+            password_env=d.get("password_env", ""),
+            group_id=d.get("group_id", default.group_id),
+            edge_node_id=edge,
+            device_id=d.get("device_id", default.device_id),
+            publish_period_ms=float(d.get("publish_period_ms", default.publish_period_ms)),
+            deadband=float(deadband),
+            tag_deadband=tuple(per_tag.items()),
+            accept_commands=accept,
+        )
 
     def build_opcua(self, d: dict[str, Any], project: ProjectSettings) -> OpcuaSettings:
         base: YPath = ("comm", "opcua")

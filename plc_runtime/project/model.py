@@ -100,6 +100,28 @@ class OpcuaSettings:
 
 
 @dataclass(frozen=True)
+class MqttSettings:
+    """``comm.mqtt``: a Sparkplug B 3.0 edge node publishing to a broker (off by default)."""
+
+    enabled: bool = False
+    broker: str = "mqtt://127.0.0.1:1883"
+    username: str = ""
+    password_env: str = ""  # the name of an environment variable holding the password
+    group_id: str = "plc-runtime"
+    edge_node_id: str = ""  # "" until loaded: the project name
+    device_id: str = "plc"
+    publish_period_ms: float = 100.0
+    deadband: float = 0.0  # for every tag not listed in tag_deadband
+    tag_deadband: tuple[tuple[str, float], ...] = ()
+    accept_commands: bool | tuple[str, ...] = False  # DCMD writes: none, all readwrite, these
+
+    @property
+    def host_port(self) -> tuple[str, int]:
+        url = urllib.parse.urlparse(self.broker)
+        return url.hostname or "127.0.0.1", url.port or 1883
+
+
+@dataclass(frozen=True)
 class ProjectSettings:
     name: str = "plc"
     description: str = ""
@@ -135,6 +157,7 @@ class PlcConfig:
     opcua: OpcuaSettings
     tags: tuple[TagSpec, ...]  # user tags first, then the system tags
     instances: tuple[InstanceSpec, ...] = ()
+    mqtt: MqttSettings = MqttSettings()
     # how long a client write waits for the engine to latch it before it is refused
     write_timeout_ms: float = 500.0
     tag_where: dict[str, Where] = field(default_factory=dict, compare=False, repr=False)
@@ -165,6 +188,7 @@ def with_overrides(
     modbus_enabled: bool | None = None,
     opcua_enabled: bool | None = None,
     host: str | None = None,
+    mqtt_broker: str | None = None,
 ) -> PlcConfig:
     """A copy of ``cfg`` with command-line overrides applied (they are validated here too)."""
     project = cfg.project if data_dir is None else replace(cfg.project, data_dir=Path(data_dir))
@@ -189,4 +213,19 @@ def with_overrides(
         url = urllib.parse.urlparse(opcua.endpoint)
         netloc = f"{host}:{url.port}" if url.port else host
         opcua = replace(opcua, endpoint=urllib.parse.urlunparse(url._replace(netloc=netloc)))
-    return replace(cfg, project=project, modbus=modbus, opcua=opcua)
+    mqtt = cfg.mqtt
+    if mqtt_broker is not None:  # also turns the edge node on
+        if not broker_url_ok(mqtt_broker):
+            raise ValueError(f"'{mqtt_broker}' is not an MQTT broker URL; write mqtt://HOST:PORT")
+        mqtt = replace(mqtt, broker=mqtt_broker, enabled=True)
+    return replace(cfg, project=project, modbus=modbus, opcua=opcua, mqtt=mqtt)
+
+
+def broker_url_ok(url: str) -> bool:
+    """``mqtt://HOST:PORT`` (mqtts:// is not supported yet)."""
+    try:
+        u = urllib.parse.urlparse(url)
+        return (u.scheme == "mqtt" and bool(u.hostname) and u.port is not None
+                and not u.path.strip("/"))
+    except ValueError:
+        return False

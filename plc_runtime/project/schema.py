@@ -215,6 +215,45 @@ SCHEMA: dict[str, Any] = {
                             ),
                         }
                     ),
+                    "mqtt": _obj(
+                        {
+                            "enabled": _bool("run the Sparkplug B edge node (default false)"),
+                            "broker": _str("mqtt://HOST:PORT, e.g. mqtt://127.0.0.1:1883"),
+                            "username": _str(),
+                            "password_env": _str(
+                                "name of the environment variable that holds the password "
+                                "(never the password itself)", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$"
+                            ),
+                            "group_id": _str("Sparkplug group id", pattern=r"^[^/+#]+$"),
+                            "edge_node_id": _str(
+                                "Sparkplug edge node id (default: the project name)",
+                                pattern=r"^[^/+#]+$",
+                            ),
+                            "device_id": _str("Sparkplug device id", pattern=r"^[^/+#]+$"),
+                            "publish_period_ms": {
+                                "type": "number", "minimum": 10,
+                                "description": "how often changes are sent (DDATA), default 100",
+                            },
+                            "deadband": {
+                                "oneOf": [
+                                    {"type": "number", "minimum": 0},
+                                    {"type": "object",
+                                     "additionalProperties": {"type": "number", "minimum": 0}},
+                                ],
+                                "description": "a change smaller than this is not sent: one "
+                                "number for every tag, or tag name -> number (key 'default' "
+                                "for the rest)",
+                            },
+                            "accept_commands": {
+                                "oneOf": [
+                                    {"type": "boolean"},
+                                    {"type": "array", "items": {"type": "string"}},
+                                ],
+                                "description": "DCMD writes: false (default, none), true "
+                                "(every readwrite tag) or a list of readwrite tag names",
+                            },
+                        }
+                    ),
                     "opcua": _obj(
                         {
                             "enabled": _bool(),
