@@ -25,7 +25,9 @@ def fake(bin_dir: Path, name: str, body: str) -> None:
     path.chmod(0o755)
 
 
-def ci_bin(tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False) -> Path:
+def ci_bin(
+    tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False, mosquitto: bool = True
+) -> Path:
     """A PATH directory: the real tools, a fake python3, optionally mbpoll and apt.
 
     ``apt``: None for no apt-get; "installs" (creates mbpoll), "fails" (exit 100), or
@@ -43,11 +45,15 @@ def ci_bin(tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False
     fake(bin_dir, "sudo", 'exec "$@"\n')
     if mbpoll:
         fake(bin_dir, "mbpoll", "exit 0\n")
+    if mosquitto:
+        fake(bin_dir, "mosquitto", "exit 0\n")
     if apt is not None:
         fake(bin_dir, "apt-cache", f"exit {0 if known else 100}\n")
         install = {
-            "installs": f"printf '#!/bin/sh\\nexit 0\\n' > {bin_dir}/mbpoll\n"
-            f"/bin/chmod 755 {bin_dir}/mbpoll\nexit 0\n",
+            # creates the program of the package named last
+            "installs": 'for p; do :; done\n'
+            f"printf '#!/bin/sh\\nexit 0\\n' > {bin_dir}/$p\n"
+            f"/bin/chmod 755 {bin_dir}/$p\nexit 0\n",
             "fails": "exit 100\n",
             "noop": "exit 0\n",
         }[apt]
@@ -110,3 +116,16 @@ def test_the_fake_path_hides_the_real_mbpoll(tmp_path: Path) -> None:
         env=env, capture_output=True, text=True, check=True,
     )
     assert probe.stdout.strip() == "none"
+
+
+def test_ci_installs_mosquitto_or_fails_loudly(tmp_path: Path) -> None:
+    (tmp_path / "a").mkdir()
+    bin_dir = ci_bin(tmp_path / "a", apt="installs", known=True, mbpoll=True, mosquitto=False)
+    rc, _err, log = run_ci(tmp_path / "a", bin_dir)
+    assert rc == 3 and log == ["apt-get install", "python3 PLC_REQUIRE_MBPOLL=1"]
+    assert (bin_dir / "mosquitto").exists()
+    (tmp_path / "b").mkdir()
+    bin_dir = ci_bin(tmp_path / "b", apt="fails", known=True, mbpoll=True, mosquitto=False)
+    rc, err, log = run_ci(tmp_path / "b", bin_dir)
+    assert rc == 1 and "could not install mosquitto" in err
+    assert not any(line.startswith("python3") for line in log), "CI went on without mosquitto"
