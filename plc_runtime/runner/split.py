@@ -48,7 +48,7 @@ from multiprocessing.synchronize import Event as MPEvent
 from pathlib import Path
 from typing import Any
 
-from ..comm import enabled_servers
+from ..comm import SERVERS, enabled_servers
 from ..comm.listen import ListenError
 from ..image.safestate import SafeState
 from ..image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
@@ -279,7 +279,7 @@ class SplitRuntime:
         self.ready_at: float | None = None
 
     def _server_names(self) -> list[str]:
-        return [s for s in ("modbus", "opcua") if getattr(self.config, s).enabled]
+        return [s for s in SERVERS if getattr(self.config, s).enabled]
 
     def _start_engine(self, start_state: int) -> BaseProcess:
         p = self.ctx.Process(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -224,3 +225,39 @@ def test_sigkill_of_the_runtime_delivers_the_ndeath_will(broker: Broker, sub: Su
     assert topic == TOPIC.format("NDEATH")
     death = psp.NDeath.decode(raw)
     assert death.bd_seq_metric.name == "bdSeq" and death.bd_seq_metric.value == bd_seq
+
+
+def test_split_mode_comm_process_killed_and_restarted(broker: Broker, sub: Subscriber,
+                                                      tmp_path: Path) -> None:
+    """The default mode (engine and comm in separate processes): SIGKILL of the comm
+    process brings the broker's NDEATH; the supervisor restarts it and the new connection
+    is born with the next bdSeq (kept in data_dir), so the old NDEATH cannot be taken for
+    the new session's."""
+    (tmp_path / "p.yaml").write_text(project())
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    err = (tmp_path / "err.log").open("wb")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "plc_runtime.cli", "run", "--config", str(tmp_path / "p.yaml"),
+         "--mqtt-broker", broker.url, "--data-dir", str(tmp_path / "d"), "--duration", "60"],
+        env=env, stdout=subprocess.DEVNULL, stderr=err,
+    )
+    try:
+        _t, raw = sub.get("NBIRTH", 30)
+        first = {m.name: m.value for m in psp.NBirth.decode(raw).metrics}["bdSeq"]
+        found = re.search(r"comm process (\d+) ready", (tmp_path / "err.log").read_text())
+        assert found, (tmp_path / "err.log").read_text()
+        os.kill(int(found.group(1)), signal.SIGKILL)
+        _t, raw = sub.get("NDEATH", 10)
+        assert psp.NDeath.decode(raw).bd_seq_metric.value == first
+        _t, raw = sub.get("NBIRTH", 30)
+        second = {m.name: m.value for m in psp.NBirth.decode(raw).metrics}["bdSeq"]
+        assert second == (first + 1) % 256
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(30)
+        _t, raw = sub.get("NDEATH", 10)  # a clean stop sends it itself
+        assert psp.NDeath.decode(raw).bd_seq_metric.value == second
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+        err.close()

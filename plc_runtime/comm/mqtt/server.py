@@ -42,6 +42,7 @@ __all__ = ["MqttServer"]
 log = logging.getLogger("plc_runtime.comm.mqtt")
 
 KEEPALIVE_S = 10
+BDSEQ_FILE = "mqtt-bdseq"  # in project.data_dir: the last bdSeq used, across restarts
 STOP_FLUSH_S = 2.0
 
 
@@ -73,12 +74,15 @@ class MqttServer:
         self._task: asyncio.Task[None] | None = None
         self._client: mqtt.Client | None = None
         self._last_cycle = -1
+        self._bdseq_path = config.project.data_dir / BDSEQ_FILE
 
     # --- lifecycle ---
 
     async def start(self) -> None:
         s = self.settings
         self._loop = asyncio.get_running_loop()
+        self.session.bd_seq = (self._read_bdseq() + 1) % 256
+        self._save_bdseq()
         password = None
         if s.password_env:
             password = os.environ.get(s.password_env)
@@ -126,6 +130,28 @@ class MqttServer:
         self.connected.clear()
         log.info("MQTT edge node stopped")
 
+    # --- bdSeq across restarts: a restarted node (a comm process the supervisor restarts)
+    # takes the next number, so a host never confuses the old connection's NDEATH with the
+    # new one's ---
+
+    def _read_bdseq(self) -> int:
+        try:
+            return int(self._bdseq_path.read_text().strip()) % 256
+        except FileNotFoundError:
+            return -1
+        except (OSError, ValueError) as exc:
+            log.warning("MQTT: cannot read %s (%s); bdSeq starts at 0", self._bdseq_path, exc)
+            return -1
+
+    def _save_bdseq(self) -> None:
+        try:
+            self._bdseq_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self._bdseq_path.with_suffix(".tmp")
+            tmp.write_text(f"{self.session.bd_seq}\n")
+            os.replace(tmp, self._bdseq_path)
+        except OSError as exc:
+            log.warning("MQTT: cannot save bdSeq to %s: %s", self._bdseq_path, exc)
+
     # --- paho's thread ---
 
     def _on_connect(
@@ -144,6 +170,7 @@ class MqttServer:
         with self._lock:
             self.session.new_connection()  # the next connection's bdSeq, and its will
             client.will_set(self.session.topic("NDEATH"), self.session.ndeath(), qos=1)
+            self._save_bdseq()
         if self._loop is not None and not self._loop.is_closed():
             self._loop.call_soon_threadsafe(self.connected.clear)
         if self._client is not None:  # not our own stop
