@@ -38,10 +38,25 @@ def free_port() -> int:
 class Broker:
     port: int
     proc: subprocess.Popen[bytes]
+    conf: Path
+    log: Path
 
     @property
     def url(self) -> str:
         return f"mqtt://127.0.0.1:{self.port}"
+
+    def kill(self) -> None:
+        """SIGKILL the broker (an outage: no clean disconnects, no wills sent)."""
+        os.kill(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(5)
+
+    def start_again(self) -> None:
+        """A new broker on the same port (nothing kept: persistence is off)."""
+        with self.log.open("ab") as log:
+            self.proc = subprocess.Popen([mosquitto_binary(), "-c", str(self.conf)],
+                                         stdout=log, stderr=subprocess.STDOUT)
+        if not _wait_listening(self.port, self.proc):
+            pytest.fail(f"mosquitto did not start again; log: {self.log.read_text()}")
 
 
 @contextlib.contextmanager
@@ -58,11 +73,12 @@ def mosquitto(tmp: Path) -> Iterator[Broker]:
         _stop(proc)
     else:
         pytest.fail(f"mosquitto did not start; log: {(tmp / 'mosquitto.log').read_text()}")
+    log.close()
+    broker = Broker(port, proc, conf, tmp / "mosquitto.log")
     try:
-        yield Broker(port, proc)
+        yield broker
     finally:
-        _stop(proc)
-        log.close()
+        _stop(broker.proc)
 
 
 def _wait_listening(port: int, proc: subprocess.Popen[bytes]) -> bool:

@@ -261,3 +261,37 @@ def test_split_mode_comm_process_killed_and_restarted(broker: Broker, sub: Subsc
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait(10)
         err.close()
+
+
+async def test_broker_outage_reconnects_with_the_next_bdseq(broker: Broker, sub: Subscriber,
+                                                            tmp_path: Path) -> None:
+    async with node(broker, sub, tmp_path) as n:
+        assert n.server.session.bd_seq == 0
+        sub.close()
+        broker.kill()
+        for _ in range(500):
+            if not n.server.connected.is_set():
+                break
+            await asyncio.sleep(0.01)
+        assert not n.server.connected.is_set()
+        n.force("spray.flow", 50.0)  # changes while the broker is away
+        await asyncio.sleep(0.2)
+        broker.start_again()
+        sub2 = await asyncio.to_thread(Subscriber, broker.port)
+        try:
+            if n.server.connected.is_set():  # the node was back before sub2 subscribed
+                cmd = psp.NCmd(timestamp=1, metrics=(psp.Metric(1, "Node Control/Rebirth",
+                                                                psp.DataType.BOOLEAN, True),))
+                await asyncio.to_thread(sub2.publish, TOPIC.format("NCMD"),
+                                        cmd.encode(include_dtypes=True))
+            _t, raw = await asyncio.to_thread(sub2.get, "NBIRTH", 30)
+            assert {m.name: m.value for m in psp.NBirth.decode(raw).metrics}["bdSeq"] == 1
+            _t, raw = await asyncio.to_thread(sub2.get, "DBIRTH")
+            birth = psp.DBirth.decode(raw)
+            assert {m.name: m.value for m in birth.metrics}["spray.flow"] == 50.0
+            n.force("count", 3)  # live data resumes
+            _t, raw = await asyncio.to_thread(sub2.get, "DDATA")
+            assert {m.name: m.value for m in psp.DData.decode(raw, birth=birth).metrics} == {
+                "count": 3}
+        finally:
+            sub2.close()
