@@ -26,6 +26,8 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "write_ack": ([], ["--rounds", "2", "--writes", "100"]),
     "tune_bench": ([], ["--sizes", "1000", "--rounds", "1", "--scalar", "3"]),
     "st_scan": ([], ["--rounds", "3", "--scans", "5000"]),
+    # needs Debian's mosquitto; the 20 robots: python -m bench.mqtt_fleet --robots 20
+    "mqtt_fleet": (["--robots", "5"], ["--robots", "2", "--seconds", "3"]),
 }
 
 
