@@ -62,6 +62,7 @@ class CommServer(Protocol):
 SERVERS: dict[str, str] = {
     "modbus": "plc_runtime.comm.modbus.server:ModbusServer",
     "opcua": "plc_runtime.comm.opcua.server:OpcuaServer",
+    "web": "plc_runtime.comm.web.server:WebServer",
 }
 
 

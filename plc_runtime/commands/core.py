@@ -61,7 +61,9 @@ def report_libraries(cfg: PlcConfig) -> bool:
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("run", help="run the project (engine, I/O, Modbus and OPC UA servers)")
+    p = sub.add_parser(
+        "run", help="run the project (engine, I/O, Modbus, OPC UA and web HMI servers)"
+    )
     add_config_arg(p)
     p.add_argument("--duration", type=positive_seconds, metavar="S", help="stop after S seconds")
     p.add_argument(
@@ -72,10 +74,13 @@ def register(sub: Any) -> None:
     p.add_argument("--speed", type=positive_number, metavar="X",
                    help="with --virtual: X times real time")
     p.add_argument("--host", metavar="ADDR",
-                   help="listen address of both servers (default from the project: 127.0.0.1)")
+                   help="listen address of every server (default from the project: 127.0.0.1)")
     p.add_argument("--modbus-port", type=port, metavar="N", help="override comm.modbus.port")
     p.add_argument("--opcua-port", type=port, metavar="N", help="override the OPC UA port")
-    p.add_argument("--no-comm", action="store_true", help="run without Modbus/OPC UA servers")
+    p.add_argument("--web-port", type=port, metavar="N",
+                   help="override comm.web.port (the operator web HMI; 0 picks a free port)")
+    p.add_argument("--no-comm", action="store_true",
+                   help="run without the Modbus, OPC UA and web servers")
     p.add_argument("--in-process", action="store_true",
                    help="engine and comm servers in one process (default: separate processes "
                    "on the real clock, so client load cannot delay the scan)")
@@ -121,6 +126,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             modbus_port=args.modbus_port,
             opcua_port=args.opcua_port,
             host=args.host,
+            web_port=args.web_port,
         )
     except ValueError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
@@ -132,7 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         clock = RealClock()
     split = not (args.virtual or args.in_process or args.no_comm)
     if args.no_comm:
-        cfg = with_overrides(cfg, modbus_enabled=False, opcua_enabled=False)
+        cfg = with_overrides(cfg, modbus_enabled=False, opcua_enabled=False, web_enabled=False)
     if not report_libraries(cfg):
         return 1
     try:

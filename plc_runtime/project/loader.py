@@ -33,6 +33,7 @@ from .model import (
     ProjectSettings,
     TaskSpec,
     UserSpec,
+    WebSettings,
     Where,
     with_overrides,
 )
@@ -55,6 +56,7 @@ __all__ = [
     "ProjectSettings",
     "TaskSpec",
     "UserSpec",
+    "WebSettings",
     "Where",
     "load",
     "loads",
@@ -184,6 +186,7 @@ class _Loader:
         project = self.build_project(data.get("project") or {})
         modbus = self.build_modbus(data.get("comm", {}).get("modbus") or {})
         opcua = self.build_opcua(data.get("comm", {}).get("opcua") or {}, project)
+        web = self.build_web(data.get("comm", {}).get("web") or {})
         programs = self.build_programs(data.get("programs") or [])
         # names declared in 'programs', loaded or not: a task naming a program whose class
         # failed to load is not told the program does not exist
@@ -216,6 +219,7 @@ class _Loader:
             tags=tuple(all_tags),
             instances=tuple(instances),
             write_timeout_ms=write_timeout_ms,
+            web=web,
             tag_where=self.tag_rules.tag_where,
         )
 
@@ -255,7 +259,11 @@ class _Loader:
         base: YPath = ("comm", "modbus")
         if self.report.is_bad(base):
             return ModbusSettings()
-        host = d.get("host", "127.0.0.1")
+        self._check_host(base, d.get("host", "127.0.0.1"))
+        fields = {k: d[k] for k in d}
+        return ModbusSettings(**fields)
+
+    def _check_host(self, base: YPath, host: str) -> None:
         if host != "localhost":
             try:
                 ipaddress.ip_address(host)
@@ -265,8 +273,30 @@ class _Loader:
                     f"'{host}' is not an IP address; use 127.0.0.1 "
                     "(local only, the default) or 0.0.0.0 (all interfaces)",
                 )
-        fields = {k: d[k] for k in d}
-        return ModbusSettings(**fields)
+
+    def build_web(self, d: dict[str, Any]) -> WebSettings:
+        base: YPath = ("comm", "web")
+        if self.report.is_bad(base):
+            return WebSettings()
+        host = d.get("host", WebSettings.host)
+        self._check_host(base, host)
+        paths = {}
+        for key in ("certificate", "private_key"):
+            if key in d:
+                p = Path(d[key])
+                paths[key] = p if p.is_absolute() else self.base_dir / p
+        if len(paths) == 1:
+            missing = ({"certificate", "private_key"} - set(paths)).pop()
+            self.report.err(
+                (*base, next(iter(paths))),
+                f"TLS needs both a certificate and a private_key; add {missing}",
+            )
+        return WebSettings(
+            enabled=d.get("enabled", True),
+            host=host,
+            port=d.get("port", WebSettings.port),
+            **paths,
+        )
 
     def build_opcua(self, d: dict[str, Any], project: ProjectSettings) -> OpcuaSettings:
         base: YPath = ("comm", "opcua")

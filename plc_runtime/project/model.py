@@ -100,6 +100,17 @@ class OpcuaSettings:
 
 
 @dataclass(frozen=True)
+class WebSettings:
+    """``comm.web``: the operator web HMI (users and roles are ``comm.opcua``'s)."""
+
+    enabled: bool = True
+    host: str = "127.0.0.1"
+    port: int = 8080
+    certificate: Path | None = None  # TLS (HTTPS) when both are given
+    private_key: Path | None = None
+
+
+@dataclass(frozen=True)
 class ProjectSettings:
     name: str = "plc"
     description: str = ""
@@ -137,6 +148,7 @@ class PlcConfig:
     instances: tuple[InstanceSpec, ...] = ()
     # how long a client write waits for the engine to latch it before it is refused
     write_timeout_ms: float = 500.0
+    web: WebSettings = field(default_factory=WebSettings)
     tag_where: dict[str, Where] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -165,6 +177,8 @@ def with_overrides(
     modbus_enabled: bool | None = None,
     opcua_enabled: bool | None = None,
     host: str | None = None,
+    web_port: int | None = None,
+    web_enabled: bool | None = None,
 ) -> PlcConfig:
     """A copy of ``cfg`` with command-line overrides applied (they are validated here too)."""
     project = cfg.project if data_dir is None else replace(cfg.project, data_dir=Path(data_dir))
@@ -184,9 +198,17 @@ def with_overrides(
         opcua = replace(opcua, endpoint=urllib.parse.urlunparse(url._replace(netloc=netloc)))
     if opcua_enabled is not None:
         opcua = replace(opcua, enabled=opcua_enabled)
-    if host is not None:  # both servers listen there (e.g. 0.0.0.0 inside a container)
+    web = cfg.web
+    if web_port is not None:
+        if not 0 <= web_port <= 65535:
+            raise ValueError(f"web HMI port {web_port} is not in 0..65535")
+        web = replace(web, port=web_port)
+    if web_enabled is not None:
+        web = replace(web, enabled=web_enabled)
+    if host is not None:  # every server listens there (e.g. 0.0.0.0 inside a container)
         modbus = replace(modbus, host=host)
+        web = replace(web, host=host)
         url = urllib.parse.urlparse(opcua.endpoint)
         netloc = f"{host}:{url.port}" if url.port else host
         opcua = replace(opcua, endpoint=urllib.parse.urlunparse(url._replace(netloc=netloc)))
-    return replace(cfg, project=project, modbus=modbus, opcua=opcua)
+    return replace(cfg, project=project, modbus=modbus, opcua=opcua, web=web)

@@ -243,6 +243,15 @@ SCHEMA: dict[str, Any] = {
                             "history_period_s": {"type": "number", "exclusiveMinimum": 0},
                         }
                     ),
+                    "web": _obj(
+                        {
+                            "enabled": _bool("serve the operator web HMI (default true)"),
+                            "host": _str("listen address (default 127.0.0.1)"),
+                            "port": _int(0, 65535, "default 8080; 0 picks a free port"),
+                            "certificate": _str("PEM certificate: serve HTTPS (with private_key)"),
+                            "private_key": _str("PEM private key of the certificate"),
+                        }
+                    ),
                 }
             ),
             "instances": {"type": "array", "items": INSTANCE_SCHEMA},

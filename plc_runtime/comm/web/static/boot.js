@@ -1,0 +1,2 @@
+"use strict";
+HMI.start(document.body.dataset.page);
