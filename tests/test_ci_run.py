@@ -1,9 +1,12 @@
-""".ci/run's mbpoll step: CI has mbpoll, or it fails before doing anything else.
+""".ci/run's Debian tools step: CI has mbpoll (and chromium with its driver), or it fails
+before doing anything else.
 
 The script runs for real, with a PATH that holds only the tools it uses and fakes of
 ``apt-get``, ``apt-cache`` and ``python3``. The fake ``python3`` (the first command after
-the mbpoll step, which creates the virtualenv) records ``PLC_REQUIRE_MBPOLL`` and stops the
-script, so nothing is installed and no test suite runs.
+the tools step, which creates the virtualenv) records ``PLC_REQUIRE_MBPOLL`` and
+``PLC_REQUIRE_CHROMIUM`` and stops the script, so nothing is installed and no test suite runs.
+The mbpoll tests put fakes of chromium and chromedriver on the PATH; the chromium test
+leaves them out.
 """
 
 from __future__ import annotations
@@ -25,10 +28,12 @@ def fake(bin_dir: Path, name: str, body: str) -> None:
     path.chmod(0o755)
 
 
-def ci_bin(tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False) -> Path:
+def ci_bin(
+    tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False, chromium: bool = True
+) -> Path:
     """A PATH directory: the real tools, a fake python3, optionally mbpoll and apt.
 
-    ``apt``: None for no apt-get; "installs" (creates mbpoll), "fails" (exit 100), or
+    ``apt``: None for no apt-get; "installs" (creates the package's command), "fails" (exit 100), or
     "noop" (exit 0 without installing anything). ``known``: whether apt-cache knows mbpoll.
     """
     bin_dir = tmp_path / "bin"
@@ -38,16 +43,23 @@ def ci_bin(tmp_path: Path, *, apt: str | None, known: bool, mbpoll: bool = False
         assert real, f"{tool} is needed to run .ci/run"
         (bin_dir / tool).symlink_to(real)
     log = tmp_path / "log"
-    fake(bin_dir, "python3", f'echo "python3 PLC_REQUIRE_MBPOLL=$PLC_REQUIRE_MBPOLL" >> {log}\n'
+    fake(bin_dir, "python3", f'echo "python3 PLC_REQUIRE_MBPOLL=$PLC_REQUIRE_MBPOLL'
+         f' PLC_REQUIRE_CHROMIUM=$PLC_REQUIRE_CHROMIUM" >> {log}\n'
          "exit 3\n")
     fake(bin_dir, "sudo", 'exec "$@"\n')
     if mbpoll:
         fake(bin_dir, "mbpoll", "exit 0\n")
+    if chromium:
+        fake(bin_dir, "chromium", "exit 0\n")
+        fake(bin_dir, "chromedriver", "exit 0\n")
     if apt is not None:
         fake(bin_dir, "apt-cache", f"exit {0 if known else 100}\n")
+        # the fake install makes the command of the package it is given
         install = {
-            "installs": f"printf '#!/bin/sh\\nexit 0\\n' > {bin_dir}/mbpoll\n"
-            f"/bin/chmod 755 {bin_dir}/mbpoll\nexit 0\n",
+            "installs": 'case "$4" in mbpoll) c=mbpoll;; chromium) c=chromium;; '
+            'chromium-driver) c=chromedriver;; esac\n'
+            f"printf '#!/bin/sh\\nexit 0\\n' > {bin_dir}/$c\n"
+            f"/bin/chmod 755 {bin_dir}/$c\nexit 0\n",
             "fails": "exit 100\n",
             "noop": "exit 0\n",
         }[apt]
@@ -82,7 +94,7 @@ def test_ci_fails_loudly_without_mbpoll_and_apt(tmp_path: Path) -> None:
 
 def test_ci_updates_the_package_lists_when_apt_does_not_know_mbpoll(tmp_path: Path) -> None:
     rc, _err, log = run_ci(tmp_path, ci_bin(tmp_path, apt="installs", known=False))
-    assert log == ["apt-get update", "apt-get install", "python3 PLC_REQUIRE_MBPOLL=1"]
+    assert log == ["apt-get update", "apt-get install", "python3 PLC_REQUIRE_MBPOLL=1 PLC_REQUIRE_CHROMIUM=1"]
     assert rc == 3  # the fake python3 stopped it
 
 
@@ -97,8 +109,24 @@ def test_ci_requires_mbpoll_for_the_tests(tmp_path: Path, how: str) -> None:
     bin_dir = ci_bin(tmp_path, apt="installs", known=True, mbpoll=how == "already there")
     rc, _err, log = run_ci(tmp_path, bin_dir)
     assert rc == 3
-    assert log[-1] == "python3 PLC_REQUIRE_MBPOLL=1"
+    assert log[-1] == "python3 PLC_REQUIRE_MBPOLL=1 PLC_REQUIRE_CHROMIUM=1"
     assert ("apt-get install" in log) == (how == "installed by CI")
+
+
+def test_ci_installs_chromium_and_its_driver_when_missing(tmp_path: Path) -> None:
+    bin_dir = ci_bin(tmp_path, apt="installs", known=True, mbpoll=True, chromium=False)
+    rc, _err, log = run_ci(tmp_path, bin_dir)
+    assert log == ["apt-get install", "apt-get install",
+                   "python3 PLC_REQUIRE_MBPOLL=1 PLC_REQUIRE_CHROMIUM=1"]
+    assert rc == 3
+    assert (bin_dir / "chromium").exists() and (bin_dir / "chromedriver").exists()
+
+
+def test_ci_fails_loudly_when_chromium_cannot_be_installed(tmp_path: Path) -> None:
+    bin_dir = ci_bin(tmp_path, apt="fails", known=True, mbpoll=True, chromium=False)
+    rc, err, log = run_ci(tmp_path, bin_dir)
+    assert rc == 1 and "could not install chromium" in err
+    assert not any(line.startswith("python3") for line in log), "CI went on without chromium"
 
 
 def test_the_fake_path_hides_the_real_mbpoll(tmp_path: Path) -> None:

@@ -71,6 +71,7 @@ class WebServer:
             web.get("/", self.page),
             *[web.get(f"/{p}", self.page) for p in PAGES],
             web.get("/assets/plotly.min.js", self.plotly),
+            web.get("/favicon.ico", _no_content),
             web.static("/static", STATIC),
         ])
         app.on_response_prepare.append(_security_headers)
@@ -145,6 +146,10 @@ class WebServer:
                 await pump
             self._sockets.discard(ws)
         return ws
+
+
+async def _no_content(_request: web.Request) -> web.Response:
+    return web.Response(status=204)
 
 
 async def _security_headers(_request: web.Request, response: web.StreamResponse) -> None:

@@ -24,24 +24,34 @@ HMI.pageSetup = function () {
       dragmode: "zoom", legend: { orientation: "h" },
     }, { displaylogo: false, responsive: true });
   }
+  // samples at 5 Hz; the charts redraw twice a second (a redraw costs the browser far more
+  // than a sample, and a busy machine should not fall behind)
   let last = 0;
+  const pending = { t: [], v: {} };
   HMI.onValues(function (msg) {
     if (msg.wall - last < SAMPLE_S) return;
     last = msg.wall;
     const when = new Date(msg.wall * 1000);
     HMI.trend.t.push(when);
+    pending.t.push(when);
     if (HMI.trend.t.length > KEEP) HMI.trend.t.shift();
-    for (const loop of LOOPS) {
-      const ys = loop.tags.map(function (tag) {
-        const arr = HMI.trend.v[tag];
-        arr.push(HMI.values[tag]);
-        if (arr.length > KEEP) arr.shift();
-        return [HMI.values[tag]];
-      });
-      Plotly.extendTraces(loop.div, { x: loop.tags.map(function () { return [when]; }), y: ys },
-        loop.tags.map(function (_t, i) { return i; }), KEEP);
+    for (const tag of Object.keys(HMI.trend.v)) {
+      const arr = HMI.trend.v[tag];
+      arr.push(HMI.values[tag]);
+      if (arr.length > KEEP) arr.shift();
+      (pending.v[tag] = pending.v[tag] || []).push(HMI.values[tag]);
     }
   });
+  setInterval(function () {
+    if (pending.t.length === 0) return;
+    for (const loop of LOOPS) {
+      Plotly.extendTraces(loop.div, {
+        x: loop.tags.map(function () { return pending.t.slice(); }),
+        y: loop.tags.map(function (tag) { return pending.v[tag]; }),
+      }, loop.tags.map(function (_t, i) { return i; }), KEEP);
+    }
+    pending.t = []; pending.v = {};
+  }, 500);
   document.getElementById("csv").onclick = function () {
     const div = document.getElementById(LOOPS[0].div);
     const range = div.layout.xaxis.range;
