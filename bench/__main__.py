@@ -26,6 +26,7 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "write_ack": ([], ["--rounds", "2", "--writes", "100"]),
     "tune_bench": ([], ["--sizes", "1000", "--rounds", "1", "--scalar", "3"]),
     "st_scan": ([], ["--rounds", "3", "--scans", "5000"]),
+    "web_latency": ([], ["--seconds", "5"]),
 }
 
 

@@ -68,7 +68,7 @@ def run_loaded(project: Path, seconds: float, data: Path) -> dict[str, Any]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "plc_runtime.cli", "run", "--config", str(project),
          "--data-dir", str(data), "--modbus-port", str(mb_port), "--opcua-port", str(ua_port),
-         "--log-level", "WARNING"],
+         "--web-port", "0", "--log-level", "WARNING"],
         env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     ctx = mp.get_context("spawn")
     stop = ctx.Event()

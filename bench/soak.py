@@ -84,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         mb, ua = free_port(), free_port()
         proc = subprocess.Popen(
             [sys.executable, "-m", "plc_runtime.cli", "run", "--data-dir", tmp,
-             "--modbus-port", str(mb), "--opcua-port", str(ua), "--log-level", "WARNING"],
+             "--modbus-port", str(mb), "--opcua-port", str(ua), "--web-port", "0",
+             "--log-level", "WARNING"],
             stderr=subprocess.DEVNULL, text=True, start_new_session=True)
         ctx = mp.get_context("spawn")
         stop = ctx.Event()

@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
             mb, ua = free_port(), free_port()
             t = time_to_listen(
                 [sys.executable, "-m", "plc_runtime.cli", "run", "--config", args.config,
-                 "--data-dir", f"{tmp}/d{i}", "--modbus-port", str(mb), "--opcua-port", str(ua)],
+                 "--data-dir", f"{tmp}/d{i}", "--modbus-port", str(mb), "--opcua-port", str(ua),
+                 "--web-port", "0"],
                 [mb, ua])
             if i < 0:
                 first = t  # builds the address-space cache

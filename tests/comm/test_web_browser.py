@@ -72,7 +72,9 @@ def log_in(driver: Any, user: str) -> None:
     driver.find_element(By.ID, "user").send_keys(user)
     driver.find_element(By.ID, "password").send_keys(PASSWORDS[user])
     driver.find_element(By.ID, "login-button").click()
-    wait(driver, lambda d: d.find_element(By.ID, "who").text == f"{user} ({user})")
+    # (the login bar is rebuilt on login: read it in the page, never through a stale handle)
+    wait(driver, lambda d: d.execute_script(
+        "const w = document.getElementById('who'); return w && w.textContent") == f"{user} ({user})")
 
 
 def write_box(driver: Any, name: str, text: str) -> str:

@@ -49,7 +49,7 @@ class RunningRuntime:
         self.lines: list[str] = []
         cmd = [sys.executable, "-m", "plc_runtime.cli", "run", "--config", str(config),
                "--data-dir", str(data_dir), "--modbus-port", str(self.port),
-               "--opcua-port", str(self.opcua_port), *extra]
+               "--opcua-port", str(self.opcua_port), "--web-port", "0", *extra]
         # its own session, so a test can end the whole runtime (and only it) with killpg
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                      text=True, cwd=REPO, start_new_session=True)
