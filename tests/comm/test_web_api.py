@@ -47,6 +47,28 @@ async def login(s: aiohttp.ClientSession, url: str, user: str) -> str:
         return str(body["csrf"])
 
 
+async def write_while_stepping(
+    s: aiohttp.ClientSession, web: RunningWeb, body: dict[str, object], csrf: str
+) -> tuple[int, dict[str, object], dict[str, object]]:
+    """POST a write and step the engine until it is answered (the answer waits for the
+    latch): (status, body, the engine's snapshot values of the written tags at the answer)."""
+
+    async def post() -> tuple[int, dict[str, object]]:
+        async with s.post(f"{web.url}/api/write", json=body,
+                          headers={"X-CSRF-Token": csrf}) as r:
+            return r.status, await r.json()
+
+    task = asyncio.create_task(post())
+    for _ in range(2000):
+        done, _ = await asyncio.wait({task}, timeout=0.005)
+        if done:
+            break
+        await asyncio.to_thread(web.step)
+    status, answer = await task
+    snap = web.engine.snapshot()
+    return status, answer, {n: snap[n] for n in body if n in snap.layout}
+
+
 def f32(x: float) -> float:
     return float(str(np.float32(x)))
 
@@ -98,14 +120,28 @@ async def test_wrong_password_is_401_and_logs_in_nobody(web: RunningWeb) -> None
 async def test_operator_write_is_applied_at_the_next_latch(web: RunningWeb) -> None:
     async with client() as s:
         csrf = await login(s, web.url, "operator")
-        async with s.post(f"{web.url}/api/write", json={"spray.flow_sp": 3.3},
-                          headers={"X-CSRF-Token": csrf}) as r:
-            assert r.status == 200, await r.text()
-            assert await r.json() == {"ok": True}
-        await asyncio.to_thread(web.step)
-        assert web.engine.snapshot()["spray.flow_sp"] == pytest.approx(3.3, rel=1e-7)
+        status, body, at_answer = await write_while_stepping(s, web, {"spray.flow_sp": 3.3}, csrf)
+        assert (status, body) == (200, {"ok": True})
+        # answered once latched: the snapshot shows it already, with no further scan
+        assert at_answer["spray.flow_sp"] == pytest.approx(3.3, rel=1e-7)
         async with s.get(f"{web.url}/api/tags?names=spray.flow_sp") as r:
             assert (await r.json()) == {"spray.flow_sp": 3.3}
+
+
+async def test_write_the_engine_does_not_latch_in_time_is_503_and_never_applied(
+    web: RunningWeb,
+) -> None:
+    before = web.engine.snapshot()["spray.flow_sp"]
+    async with client() as s:
+        csrf = await login(s, web.url, "operator")
+        # nobody steps the engine: the door gives up after comm.write_timeout_ms
+        async with s.post(f"{web.url}/api/write", json={"spray.flow_sp": 7.5},
+                          headers={"X-CSRF-Token": csrf}) as r:
+            assert r.status == 503
+            body = await r.json()
+    assert body["codes"] == {"spray.flow_sp": "timeout"}
+    await asyncio.to_thread(web.step, 3)  # the engine resumes: the write stays cancelled
+    assert web.engine.snapshot()["spray.flow_sp"] == before
 
 
 async def test_write_without_login_is_401(web: RunningWeb) -> None:
@@ -150,9 +186,8 @@ async def test_operator_may_not_write_runtime_commands_engineer_may(web: Running
     assert web.engine.snapshot()["plc.state"] == 1  # still RUN
     async with client() as s:
         csrf = await login(s, web.url, "engineer")
-        async with s.post(f"{web.url}/api/write", json={"plc.cmd_stop": True},
-                          headers={"X-CSRF-Token": csrf}) as r:
-            assert r.status == 200
+        status, _body, _at = await write_while_stepping(s, web, {"plc.cmd_stop": True}, csrf)
+        assert status == 200
     web.step(2)
     assert web.engine.snapshot()["plc.state"] == 0  # STOP
 

@@ -57,5 +57,5 @@ def test_web_port_override() -> None:
     assert with_overrides(cfg, web_port=0).web.port == 0
     assert with_overrides(cfg, web_enabled=False).web.enabled is False
     assert with_overrides(cfg, host="0.0.0.0").web.host == "0.0.0.0"
-    with pytest.raises(ValueError, match="0..65535"):
+    with pytest.raises(ValueError, match=r"0\.\.65535"):
         with_overrides(cfg, web_port=65536)

@@ -8,11 +8,13 @@
   SameSite=Strict) and answers ``{"csrf": TOKEN, "user", "role"}``; 401 for a wrong or
   throttled login. ``POST /api/logout`` ends the session. ``GET /api/session`` tells who is
   logged in (and the session's CSRF token, to a same-origin page only: no CORS here).
-* ``POST /api/write`` ``{"name": value, ...}`` with ``X-CSRF-Token``: 200 ``{"ok": true}``;
+* ``POST /api/write`` ``{"name": value, ...}`` with ``X-CSRF-Token``: 200 ``{"ok": true}``
+  once the engine has latched it (``comm.ack.WriteDoor``: a read after the answer sees it);
   401 not logged in; 403 a role that may not write these tags, or a missing or wrong
   token; 422 ``{"errors": {"name": "reason"}, "codes": {"name": "range"}}`` for a refused
   request (nothing is changed); 503 the same body when the engine cannot take it now
-  (busy, offline, timeout). 400 for a body that is not a JSON object.
+  (busy, offline, or not latched within ``comm.write_timeout_ms``: cancelled, never applied
+  later). 400 for a body that is not a JSON object.
 
 Users, roles and login throttling are the OPC UA ones (``comm.opcua.users``, ``anonymous``):
 anonymous may read unless ``anonymous: off``, and never write.
@@ -31,6 +33,7 @@ from ...image.tags import WriteRejected
 from ...project.loader import PlcConfig
 from .. import Gateway
 from ..access import READ, WRITE, WRITE_SYSTEM, Logins
+from ..ack import WriteDoor
 from .live import Broadcaster, encode
 from .sessions import ANONYMOUS, ANONYMOUS_RIGHTS, Session, Sessions
 
@@ -55,6 +58,7 @@ class WebApi:
         self.anonymous = config.opcua.anonymous
         self._login_lock = asyncio.Lock()  # the throttle's bookkeeping is not thread-safe
         self.specs = {t.name: t for t in config.tags}
+        self.door = WriteDoor(gateway, config.write_timeout_ms / 1000.0)
 
     def routes(self) -> list[web.RouteDef]:
         return [
@@ -182,8 +186,9 @@ class WebApi:
         return (WRITE_SYSTEM if spec.system else WRITE) in rights
 
     async def write_door(self, writes: dict[str, Any]) -> None:
-        """The one call to the gateway's write door (raises WriteRejected)."""
-        self.gateway.submit(writes, source="web")
+        """The one call to the write door: returns once the engine has latched the request
+        (and published the snapshot that shows it); raises WriteRejected otherwise."""
+        await self.door.write(writes, source="web")
 
 
 def _error(cls: type[web.HTTPException], message: str, **extra: Any) -> web.HTTPException:
