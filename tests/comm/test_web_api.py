@@ -269,7 +269,7 @@ async def test_live_stream_refuses_another_origin(web: RunningWeb) -> None:
 
 async def test_pages_and_the_chart_library_are_served(web: RunningWeb) -> None:
     async with client() as s:
-        for page in ("/", "/overview", "/tags", "/trends", "/alarms", "/diagnostics"):
+        for page in ("/", "/overview", "/tags", "/trends", "/pid", "/alarms", "/diagnostics"):
             async with s.get(f"{web.url}{page}") as r:
                 assert r.status == 200
                 text = await r.text()
@@ -307,3 +307,51 @@ def test_warns_when_listening_beyond_loopback_without_tls(
         assert any("without TLS" in r.getMessage() for r in caplog.records)
     finally:
         rw.close()
+
+
+async def mode_while_stepping(
+    s: aiohttp.ClientSession, web: RunningWeb, body: dict[str, object], csrf: str
+) -> tuple[int, dict[str, object]]:
+    async def post() -> tuple[int, dict[str, object]]:
+        async with s.post(f"{web.url}/api/mode", json=body,
+                          headers={"X-CSRF-Token": csrf}) as r:
+            return r.status, await r.json()
+
+    task = asyncio.create_task(post())
+    for _ in range(2000):
+        done, _ = await asyncio.wait({task}, timeout=0.005)
+        if done:
+            break
+        await asyncio.to_thread(web.step)
+    return await task
+
+
+async def test_pretuning_from_the_faceplate_api_is_taken_and_runs(web: RunningWeb) -> None:
+    async with client() as s:
+        csrf = await login(s, web.url, "operator")
+        status, body = await mode_while_stepping(
+            s, web, {"instance": "pressure_pid", "mode": 1}, csrf)
+        assert (status, body["outcome"]) == (200, "taken"), body
+        assert web.engine.snapshot()["pid.pressure.State"] == 1  # pretuning
+        await asyncio.to_thread(web.step, 50)
+        assert web.engine.snapshot()["pid.pressure.SUT_State"] != 0  # a phase is running
+
+
+async def test_mode_command_refusals(web: RunningWeb) -> None:
+    before = {n: web.engine.snapshot()[n] for n in ("pid.pressure.Mode", "pid.pressure.State")}
+    async with client() as s:
+        csrf = await login(s, web.url, "viewer")
+        async with s.post(f"{web.url}/api/mode", json={"instance": "pressure_pid", "mode": 1},
+                          headers={"X-CSRF-Token": csrf}) as r:
+            assert r.status == 403
+    async with client() as s:
+        csrf = await login(s, web.url, "operator")
+        for body, want in (({"instance": "nope", "mode": 1}, 404),
+                           ({"instance": "flow_pid", "mode": 1}, 404),  # no Mode pin
+                           ({"instance": "pressure_pid", "mode": "1"}, 422),
+                           ({"instance": "pressure_pid", "mode": 9}, 422)):
+            async with s.post(f"{web.url}/api/mode", json=body,
+                              headers={"X-CSRF-Token": csrf}) as r:
+                assert r.status == want, (body, await r.text())
+    web.step(2)
+    assert {n: web.engine.snapshot()[n] for n in before} == before

@@ -183,15 +183,39 @@ def test_operator_acknowledges_a_sensor_fault_alarm(browser: Any, web: RunningWe
     assert web.engine.snapshot()["alarm.pressure_sensor"] is False
 
 
+def test_operator_starts_pretuning_on_the_pressure_pid_and_sees_it_advance(
+    browser: Any, web: RunningWeb
+) -> None:
+    from selenium.webdriver.common.by import By
+
+    open_page(browser, web, "pid?instance=pressure_pid")
+    log_in(browser, "operator")
+    assert value_of(browser, "pid.pressure.SUT_State") == "0"
+    browser.find_element(By.CSS_SELECTOR, '[data-mode="1"]').click()
+    reason = browser.find_element(By.ID, "mode-reason")
+    wait(browser, lambda _d: reason.text.endswith("taken"))
+    assert web.engine.snapshot()["pid.pressure.State"] == 1
+    wait(browser, lambda d: d.find_element(By.ID, "state-name").text == "pretuning")
+    # the tuning state and progress advance on the page as the block runs its phases
+    wait(browser, lambda d: value_of(d, "pid.pressure.SUT_State") not in ("0", "?"))
+    first = value_of(browser, "pid.pressure.ProgressStatus")
+    wait(browser, lambda d: value_of(d, "pid.pressure.ProgressStatus") != first
+         or value_of(d, "pid.pressure.SUT_State") != "100", timeout=60)
+    # back to automatic for the tests after this one
+    browser.find_element(By.CSS_SELECTOR, '[data-mode="3"]').click()
+    wait(browser, lambda _d: web.engine.snapshot()["pid.pressure.State"] == 3, timeout=60)
+
+
 def test_screenshots_of_every_page(browser: Any, web: RunningWeb, tmp_path: Path) -> None:
     """Each page renders; PLC_HMI_SCREENSHOTS=DIR keeps them (docs/hmi/ is made so)."""
     out = Path(os.environ.get("PLC_HMI_SCREENSHOTS") or tmp_path)
     out.mkdir(parents=True, exist_ok=True)
     open_page(browser, web, "overview")
     log_in(browser, "operator")
-    for page in ("overview", "trends", "alarms", "tags", "diagnostics"):
+    for page in ("overview", "trends", "pid", "alarms", "tags", "diagnostics"):
         open_page(browser, web, page)
-        if page == "trends":
-            wait(browser, lambda d: d.execute_script("return HMI.trend.t.length") > 25)
+        if page in ("trends", "pid"):  # wait for a few seconds of trend on the chart
+            wait(browser, lambda d: d.execute_script(
+                "return document.querySelector('.js-plotly-plot').data[0].x.length") > 25)
         assert browser.save_screenshot(str(out / f"{page}.png"))
         assert (out / f"{page}.png").stat().st_size > 10_000

@@ -32,8 +32,9 @@ from aiohttp import web
 from ...image.tags import WriteRejected
 from ...project.loader import PlcConfig
 from .. import Gateway
-from ..access import READ, WRITE, WRITE_SYSTEM, Logins
+from ..access import CALL, READ, WRITE, WRITE_SYSTEM, Logins
 from ..ack import WriteDoor
+from ..mode_command import ModeCommander
 from .live import Broadcaster, encode
 from .sessions import ANONYMOUS, ANONYMOUS_RIGHTS, Session, Sessions
 
@@ -59,6 +60,10 @@ class WebApi:
         self._login_lock = asyncio.Lock()  # the throttle's bookkeeping is not thread-safe
         self.specs = {t.name: t for t in config.tags}
         self.door = WriteDoor(gateway, config.write_timeout_ms / 1000.0)
+        self.modes = ModeCommander(
+            self.door, {p: t.name for t in config.tasks for p in t.programs}
+        )
+        self.instances = {i.name: i for i in config.instances}
 
     def routes(self) -> list[web.RouteDef]:
         return [
@@ -68,6 +73,7 @@ class WebApi:
             web.post("/api/login", self.login),
             web.post("/api/logout", self.logout),
             web.post("/api/write", self.write),
+            web.post("/api/mode", self.mode),
         ]
 
     # --- who is asking ---
@@ -176,6 +182,43 @@ class WebApi:
             )
         log.info("web write by %s: %s", session.user, body)
         return web.json_response({"ok": True})
+
+    async def mode(self, request: web.Request) -> web.Response:
+        """``{"instance", "mode"}``: a PIDCompact mode command (0 inactive, 1 pretuning,
+        2 fine tuning, 3 automatic, 4 manual), answered by its outcome in the block
+        (``comm.mode_command``): 200 taken; 409 not taken (``outcome``: not_running,
+        locked, refused; nothing is left behind); 503 timeout; 422 a bad mode."""
+        session = self.session_of(request)
+        if session is None:
+            raise _error(web.HTTPUnauthorized, "log in to command a controller")
+        if not session.csrf_ok(request.headers.get(CSRF_HEADER)):
+            raise _error(web.HTTPForbidden, f"missing or wrong {CSRF_HEADER} header")
+        if CALL not in session.rights:
+            raise _error(web.HTTPForbidden, f"the {session.role} role may not command a "
+                         "controller")
+        body = await _json_object(request)
+        inst = self.instances.get(str(body.get("instance")))
+        mode = body.get("mode")
+        if inst is None:
+            raise _error(web.HTTPNotFound, f"no function-block instance named "
+                         f"'{body.get('instance')}'")
+        if not self.modes.supported(inst):
+            raise _error(web.HTTPNotFound, f"'{inst.name}' takes no mode commands (it has no "
+                         "Mode and ModeActivate pins)")
+        if isinstance(mode, bool) or not isinstance(mode, int):
+            raise _error(web.HTTPUnprocessableEntity, "mode must be an integer 0..4")
+        try:
+            result = await self.modes.run(inst, mode, source="web")
+        except WriteRejected as exc:
+            status = 503 if all(r in ENGINE_REASONS for r, _m in exc.errors.values()) else 422
+            return web.json_response(
+                {"ok": False, "outcome": "rejected",
+                 "error": "; ".join(m for _r, m in exc.errors.values())}, status=status)
+        log.info("web mode command %s(%d) by %s: %s %s", inst.name, mode, session.user,
+                 result.outcome, result.reason)
+        status = 200 if result.taken else 503 if result.outcome == "timeout" else 409
+        return web.json_response({"ok": result.taken, "outcome": result.outcome,
+                                  "error": result.reason}, status=status)
 
     def may_write(self, rights: frozenset[str], name: str) -> bool:
         """Whether the role may write ``name``. Unknown and read-only tags pass here: the

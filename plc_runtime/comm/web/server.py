@@ -32,7 +32,7 @@ __all__ = ["PAGES", "WebServer"]
 log = logging.getLogger("plc_runtime.comm.web")
 
 STATIC = Path(__file__).with_name("static")
-PAGES = ("overview", "tags", "trends", "alarms", "diagnostics")
+PAGES = ("overview", "tags", "trends", "pid", "alarms", "diagnostics")
 
 
 def plotly_js() -> Path:
