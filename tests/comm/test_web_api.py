@@ -355,3 +355,17 @@ async def test_mode_command_refusals(web: RunningWeb) -> None:
                 assert r.status == want, (body, await r.text())
     web.step(2)
     assert {n: web.engine.snapshot()[n] for n in before} == before
+
+
+async def test_alarm_list_and_acknowledge_rights(web: RunningWeb) -> None:
+    async with client() as s:
+        async with s.get(f"{web.url}/api/alarms") as r:
+            assert r.status == 200
+            assert set(await r.json()) == {"alarms", "history"}
+        async with s.post(f"{web.url}/api/alarms/ack") as r:
+            assert r.status == 401
+        csrf = await login(s, web.url, "viewer")
+        async with s.post(f"{web.url}/api/alarms/ack", headers={"X-CSRF-Token": csrf}) as r:
+            assert r.status == 403
+    web.step()
+    assert web.engine.snapshot()["spray.alarm_ack"] is False

@@ -178,9 +178,16 @@ def test_operator_acknowledges_a_sensor_fault_alarm(browser: Any, web: RunningWe
     # latched until acknowledged: still TRUE after the repair
     wait(browser, lambda _d: web.engine.snapshot()["sim.fault_pressure"] == 0)
     assert web.engine.snapshot()["alarm.pressure_sensor"] is True
+    row = '[data-alarm-row="alarm.pressure_sensor"]'
+    state = f"const r = document.querySelector('{row}'); return r && r.dataset.state"
+    wait(browser, lambda d: d.execute_script(state) == "active_unack")
     browser.find_element(By.ID, "ack").click()
     wait(browser, lambda d: value_of(d, "alarm.pressure_sensor") == "FALSE")
     assert web.engine.snapshot()["alarm.pressure_sensor"] is False
+    # acknowledged and gone: off the list, and in the history with who acknowledged it
+    wait(browser, lambda d: d.execute_script(state) is None)
+    history = browser.find_element(By.ID, "alarm-history").text
+    assert "alarm.pressure_sensor acknowledged operator" in history
 
 
 def test_operator_starts_pretuning_on_the_pressure_pid_and_sees_it_advance(

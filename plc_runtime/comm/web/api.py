@@ -25,6 +25,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import time
 from typing import Any
 
 from aiohttp import web
@@ -35,6 +36,7 @@ from .. import Gateway
 from ..access import CALL, READ, WRITE, WRITE_SYSTEM, Logins
 from ..ack import WriteDoor
 from ..mode_command import ModeCommander
+from .alarms import AlarmLog
 from .live import Broadcaster, encode
 from .sessions import ANONYMOUS, ANONYMOUS_RIGHTS, Session, Sessions
 
@@ -64,6 +66,10 @@ class WebApi:
             self.door, {p: t.name for t in config.tasks for p in t.programs}
         )
         self.instances = {i.name: i for i in config.instances}
+        self.alarms = AlarmLog(config.tags)
+        live.listeners.append(lambda snap, values: self.alarms.update(values, snap.wall_time))
+        # the program's acknowledge input, when the project has one (the default one does)
+        self.ack_tag = "spray.alarm_ack" if "spray.alarm_ack" in self.specs else None
 
     def routes(self) -> list[web.RouteDef]:
         return [
@@ -74,6 +80,8 @@ class WebApi:
             web.post("/api/logout", self.logout),
             web.post("/api/write", self.write),
             web.post("/api/mode", self.mode),
+            web.get("/api/alarms", self.get_alarms),
+            web.post("/api/alarms/ack", self.ack_alarms),
         ]
 
     # --- who is asking ---
@@ -219,6 +227,29 @@ class WebApi:
         status = 200 if result.taken else 503 if result.outcome == "timeout" else 409
         return web.json_response({"ok": result.taken, "outcome": result.outcome,
                                   "error": result.reason}, status=status)
+
+    async def get_alarms(self, request: web.Request) -> web.Response:
+        self.require_read(request)
+        return web.json_response(self.alarms.view())
+
+    async def ack_alarms(self, request: web.Request) -> web.Response:
+        """Acknowledge every unacknowledged alarm (operator or engineer), and write the
+        program's acknowledge input so that it releases latched alarms whose cause is gone."""
+        session = self.session_of(request)
+        if session is None:
+            raise _error(web.HTTPUnauthorized, "log in to acknowledge alarms")
+        if not session.csrf_ok(request.headers.get(CSRF_HEADER)):
+            raise _error(web.HTTPForbidden, f"missing or wrong {CSRF_HEADER} header")
+        if WRITE not in session.rights:
+            raise _error(web.HTTPForbidden, f"the {session.role} role may not acknowledge")
+        if self.ack_tag is not None:
+            try:
+                await self.write_door({self.ack_tag: True})
+            except WriteRejected as exc:
+                return web.json_response({"ok": False, "error": str(exc)}, status=503)
+        names = self.alarms.acknowledge(session.user, time.time())
+        log.info("web: alarms acknowledged by %s: %s", session.user, ", ".join(names) or "none")
+        return web.json_response({"ok": True, "acknowledged": names})
 
     def may_write(self, rights: frozenset[str], name: str) -> bool:
         """Whether the role may write ``name``. Unknown and read-only tags pass here: the

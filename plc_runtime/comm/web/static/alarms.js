@@ -16,10 +16,41 @@ HMI.pageSetup = function () {
     tr.append(a, s, d);
     body.append(tr);
   }
+  const STATE = { active_unack: "active, unacknowledged", active_ack: "active, acknowledged",
+    cleared_unack: "cleared, unacknowledged" };
+  const when = function (t) { return t === null ? "" : new Date(t * 1000).toLocaleTimeString(); };
+  const cells = function (tr, texts) {
+    for (const x of texts) { const td = document.createElement("td"); td.textContent = x; tr.append(td); }
+  };
+  const refresh = async function () {
+    const r = await HMI.api("/api/alarms");
+    if (r.status !== 200) return;
+    const list = document.querySelector("#alarm-list tbody");
+    list.textContent = "";
+    for (const a of r.body.alarms) {
+      const tr = document.createElement("tr");
+      tr.dataset.alarmRow = a.name; tr.dataset.state = a.state;
+      tr.className = a.state === "active_unack" ? "alarm" : "";
+      cells(tr, [a.name, STATE[a.state], when(a.came), when(a.went),
+        a.acked === null ? "" : when(a.acked) + " " + a.acked_by, a.description]);
+      list.append(tr);
+    }
+    const hist = document.querySelector("#alarm-history tbody");
+    hist.textContent = "";
+    for (const e of r.body.history) {
+      const tr = document.createElement("tr");
+      cells(tr, [when(e.t), e.name, e.event, e.user]);
+      hist.append(tr);
+    }
+  };
+  refresh();
+  setInterval(refresh, 1000);
   const ack = document.getElementById("ack");
   ack.onclick = async function () {
-    const r = await HMI.write({ "spray.alarm_ack": true });
-    document.getElementById("ack-reason").textContent =
-      r.ok ? "acknowledged" : Object.values(r.errors)[0];
+    const r = await HMI.api("/api/alarms/ack", { method: "POST" });
+    document.getElementById("ack-reason").textContent = r.status === 200
+      ? "acknowledged: " + (r.body.acknowledged.join(", ") || "none")
+      : ((r.body && r.body.error) || ("HTTP " + r.status));
+    refresh();
   };
 };
