@@ -213,6 +213,28 @@ def test_operator_starts_pretuning_on_the_pressure_pid_and_sees_it_advance(
     wait(browser, lambda _d: web.engine.snapshot()["pid.pressure.State"] == 3, timeout=60)
 
 
+def test_trend_csv_exports_what_is_shown_after_a_zoom(browser: Any, web: RunningWeb) -> None:
+    open_page(browser, web, "trends")
+    wait(browser, lambda d: d.execute_script("return HMI.trend.t.length") > 30)
+    whole = browser.execute_script("return HMI.trendCsv()").strip().split("\n")
+    assert whole[0] == ("time,spray.pressure_sp,spray.pressure_pv,spray.pump_speed,"
+                        "spray.flow_target,spray.flow_pv,pid.flow.Output")
+    # zoom into the middle of what has been sampled (as a mouse zoom does)
+    lo, hi = browser.execute_script(
+        "const t = HMI.trend.t; const a = t[5].getTime(), b = t[t.length - 6].getTime();"
+        "Plotly.relayout('trend-pressure', {'xaxis.range': [new Date(a), new Date(b)]});"
+        "return [a, b];")
+    rows = browser.execute_script("return HMI.trendCsv()").strip().split("\n")[1:]
+    assert 0 < len(rows) < len(whole) - 1
+    from datetime import datetime
+
+    for line in rows:
+        stamp, *values = line.split(",")
+        ms = datetime.fromisoformat(stamp.replace("Z", "+00:00")).timestamp() * 1000
+        assert lo - 1 <= ms <= hi + 1
+        assert len(values) == 6 and all(v != "" for v in values)
+
+
 def test_screenshots_of_every_page(browser: Any, web: RunningWeb, tmp_path: Path) -> None:
     """Each page renders; PLC_HMI_SCREENSHOTS=DIR keeps them (docs/hmi/ is made so)."""
     out = Path(os.environ.get("PLC_HMI_SCREENSHOTS") or tmp_path)

@@ -52,9 +52,10 @@ HMI.pageSetup = function () {
     }
     pending.t = []; pending.v = {};
   }, 500);
-  document.getElementById("csv").onclick = function () {
+  // CSV of what is shown: the samples inside the x range of the first chart
+  HMI.trendCsv = function () {
     const div = document.getElementById(LOOPS[0].div);
-    const range = div.layout.xaxis.range;
+    const range = div.layout.xaxis.autorange ? null : div.layout.xaxis.range;
     const lo = range ? new Date(range[0]).getTime() : -Infinity;
     const hi = range ? new Date(range[1]).getTime() : Infinity;
     const tags = LOOPS.flatMap(function (l) { return l.tags; });
@@ -64,7 +65,10 @@ HMI.pageSetup = function () {
       if (ms < lo || ms > hi) return;
       lines.push(t.toISOString() + "," + tags.map(function (g) { return HMI.trend.v[g][i]; }).join(","));
     });
-    const blob = new Blob([lines.join("\n") + "\n"], { type: "text/csv" });
+    return lines.join("\n") + "\n";
+  };
+  document.getElementById("csv").onclick = function () {
+    const blob = new Blob([HMI.trendCsv()], { type: "text/csv" });
     const a = document.createElement("a");
     a.href = URL.createObjectURL(blob); a.download = "trend.csv"; a.click();
   };
