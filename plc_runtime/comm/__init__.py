@@ -15,12 +15,12 @@ longer than ``comm.write_timeout_ms``. One door, one meaning of "acknowledged".
 A comm server is a class ``Server(config, gateway)`` with ``async start()`` (returns once it
 listens; raises on failure) and ``async stop()``, registered in ``SERVERS``.
 
-Layout: one sub-package per protocol (``modbus/``, ``opcua/``); what every door shares lives
-here in ``comm/`` itself (``access``: roles, rights and the login check; ``passwords``:
-login hashes; ``throttle``: failed-login throttling; ``ack``: the write door and what an
-acknowledgement means), so a new door reuses it instead of copying it. Rule: comm imports
-the image and the project floors, never the scan core or the runners: the gateway is its
-only way in.
+Layout: one sub-package per door (``modbus/``, ``opcua/``, ``web/``: the operator HMI);
+what every door shares lives here in ``comm/`` itself (``access``: roles, rights and the
+login check; ``passwords``: login hashes; ``throttle``: failed-login throttling; ``ack``: the
+write door and what an acknowledgement means; ``mode_command``: PID mode commands), so a new
+door reuses it instead of copying it. Rule: comm imports the image and the project floors,
+never the scan core or the runners: the gateway is its only way in.
 """
 
 from __future__ import annotations
