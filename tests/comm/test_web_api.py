@@ -253,11 +253,32 @@ async def test_live_stream_sends_every_value_then_the_changes(web: RunningWeb) -
         target = web.engine.snapshot().cycle
         msg = first
         while msg["cycle"] < target:
+            await ws.send_str("ack")
             msg = await ws.receive_json(timeout=10)
         assert msg["cycle"] == target
         assert msg["values"]["plc.cycle_count"] == web.engine.snapshot()["plc.cycle_count"]
         # only changed values travel: a setpoint nobody wrote is not sent again
         assert "spray.pressure_high_limit" not in msg["values"]
+
+
+async def test_live_stream_waits_for_the_ack_then_sends_the_newest_merged(
+    web: RunningWeb,
+) -> None:
+    async with client() as s, s.ws_connect(f"{web.url}/api/live") as ws:
+        await ws.receive_json(timeout=10)
+        sp = web.cfg.tag("spray.flow_sp")
+        assert sp.hi is not None
+        # two scans with two different writes while the page has not acknowledged
+        for value in (1.5, 2.5):
+            web.engine.submit({"spray.flow_sp": value})
+            await asyncio.to_thread(web.step)
+            await asyncio.sleep(3 * web.server.live.period_s)  # polls happen meanwhile
+        with pytest.raises(asyncio.TimeoutError):
+            await ws.receive_json(timeout=3 * web.server.live.period_s)
+        await ws.send_str("ack")
+        msg = await ws.receive_json(timeout=10)
+        assert msg["cycle"] == web.engine.snapshot().cycle
+        assert msg["values"]["spray.flow_sp"] == 2.5  # the newest, one message
 
 
 async def test_live_stream_refuses_another_origin(web: RunningWeb) -> None:

@@ -4,8 +4,9 @@
 the same float32, so 0.2 shows as 0.2; a non-finite REAL as null). ``Broadcaster`` polls
 the gateway every ``period_s`` (20 Hz by default: a scan reaches a page within about one
 period), and hands each client the values that changed since its last message. A client
-that cannot keep up gets the newest values merged into one message, never a backlog, so
-a slow browser costs memory for one message and delays no other client.
+that cannot keep up gets the newest values merged into one message, never a backlog (it
+acknowledges each message, see ``LiveClient``), so a slow browser costs memory for one
+message and delays no other client.
 
 Message: ``{"cycle", "t", "wall", "values": {name: value}, "faults": [names]}``, where
 ``wall`` is the UNIX time the engine published the snapshot (pages measure their lag by it).
@@ -47,13 +48,21 @@ def encode(layout: Layout, snap: Snapshot) -> dict[str, JsonValue]:
 
 
 class LiveClient:
-    """One page's stream: values waiting to be sent, merged (newest wins)."""
+    """One page's stream: values waiting to be sent, merged (newest wins).
+
+    Flow control: after each message the client sends ``ack`` once it has shown it, and the
+    next message goes only then. A page that falls behind (a busy machine, a slow browser)
+    thus gets the newest values in one message when it is ready, instead of a queue of old
+    ones in the socket buffers: what it shows is at most one message old.
+    """
 
     def __init__(self, send: Callable[[dict[str, Any]], Any]) -> None:
         self.send = send
         self.pending: dict[str, JsonValue] = {}
         self.header: dict[str, Any] = {}
         self.ready = asyncio.Event()
+        self.acked = asyncio.Event()
+        self.acked.set()
 
     def offer(self, header: dict[str, Any], values: dict[str, JsonValue]) -> None:
         self.pending.update(values)
@@ -63,8 +72,10 @@ class LiveClient:
     async def pump(self) -> None:
         """Send until the connection fails or the task is cancelled."""
         while True:
+            await self.acked.wait()
             await self.ready.wait()
             self.ready.clear()
+            self.acked.clear()
             values, self.pending = self.pending, {}
             await self.send({**self.header, "values": values})
 

@@ -136,9 +136,11 @@ class WebServer:
         self.live.join(client)
         pump = asyncio.create_task(client.pump())
         try:
-            async for msg in ws:  # the page sends nothing; this waits for the close
+            async for msg in ws:  # the page acknowledges each message it has shown
                 if msg.type == WSMsgType.ERROR:
                     break
+                if msg.type == WSMsgType.TEXT and msg.data == "ack":
+                    client.acked.set()
         finally:
             self.live.leave(client)
             pump.cancel()

@@ -82,6 +82,7 @@ HMI.connect = function () {
     HMI.cycle = msg.cycle;
     HMI.lag.push(Date.now() / 1000 - msg.wall);
     if (HMI.lag.length > 1000) HMI.lag.shift();
+    ws.send("ack");  // ready for the next (the server merges what changed meanwhile)
     const st = document.getElementById("link");
     if (st) { st.textContent = "live"; st.className = "ok"; }
   };
