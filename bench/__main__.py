@@ -28,6 +28,7 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "st_scan": ([], ["--rounds", "3", "--scans", "5000"]),
     # needs Debian's mosquitto; the 20 robots: python -m bench.mqtt_fleet --robots 20
     "mqtt_fleet": (["--robots", "5"], ["--robots", "2", "--seconds", "3"]),
+    "web_latency": ([], ["--seconds", "5"]),
 }
 
 

@@ -122,6 +122,17 @@ class MqttSettings:
 
 
 @dataclass(frozen=True)
+class WebSettings:
+    """``comm.web``: the operator web HMI (users and roles are ``comm.opcua``'s)."""
+
+    enabled: bool = True
+    host: str = "127.0.0.1"
+    port: int = 8080
+    certificate: Path | None = None  # TLS (HTTPS) when both are given
+    private_key: Path | None = None
+
+
+@dataclass(frozen=True)
 class ProjectSettings:
     name: str = "plc"
     description: str = ""
@@ -160,6 +171,7 @@ class PlcConfig:
     mqtt: MqttSettings = MqttSettings()
     # how long a client write waits for the engine to latch it before it is refused
     write_timeout_ms: float = 500.0
+    web: WebSettings = field(default_factory=WebSettings)
     tag_where: dict[str, Where] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -189,6 +201,8 @@ def with_overrides(
     opcua_enabled: bool | None = None,
     host: str | None = None,
     mqtt_broker: str | None = None,
+    web_port: int | None = None,
+    web_enabled: bool | None = None,
 ) -> PlcConfig:
     """A copy of ``cfg`` with command-line overrides applied (they are validated here too)."""
     project = cfg.project if data_dir is None else replace(cfg.project, data_dir=Path(data_dir))
@@ -208,8 +222,16 @@ def with_overrides(
         opcua = replace(opcua, endpoint=urllib.parse.urlunparse(url._replace(netloc=netloc)))
     if opcua_enabled is not None:
         opcua = replace(opcua, enabled=opcua_enabled)
-    if host is not None:  # both servers listen there (e.g. 0.0.0.0 inside a container)
+    web = cfg.web
+    if web_port is not None:
+        if not 0 <= web_port <= 65535:
+            raise ValueError(f"web HMI port {web_port} is not in 0..65535")
+        web = replace(web, port=web_port)
+    if web_enabled is not None:
+        web = replace(web, enabled=web_enabled)
+    if host is not None:  # every server listens there (e.g. 0.0.0.0 inside a container)
         modbus = replace(modbus, host=host)
+        web = replace(web, host=host)
         url = urllib.parse.urlparse(opcua.endpoint)
         netloc = f"{host}:{url.port}" if url.port else host
         opcua = replace(opcua, endpoint=urllib.parse.urlunparse(url._replace(netloc=netloc)))
@@ -218,7 +240,7 @@ def with_overrides(
         if not broker_url_ok(mqtt_broker):
             raise ValueError(f"'{mqtt_broker}' is not an MQTT broker URL; write mqtt://HOST:PORT")
         mqtt = replace(mqtt, broker=mqtt_broker, enabled=True)
-    return replace(cfg, project=project, modbus=modbus, opcua=opcua, mqtt=mqtt)
+    return replace(cfg, project=project, modbus=modbus, opcua=opcua, web=web, mqtt=mqtt)
 
 
 def broker_url_ok(url: str) -> bool:
