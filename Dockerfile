@@ -22,6 +22,6 @@ EXPOSE 5020 4840
 
 # asks the running runtime over loopback (Modbus): RUN state and the scan advancing
 HEALTHCHECK --interval=15s --timeout=5s --start-period=20s --retries=3 \
-    CMD ["plc-runtime", "health", "--config", "hmi_tags.yaml", "--host", "127.0.0.1", "--port", "5020"]
+    CMD ["plc-runtime", "health", "--config", "plc_runtime/default_project/hmi_tags.yaml", "--host", "127.0.0.1", "--port", "5020"]
 
-CMD ["plc-runtime", "run", "--config", "hmi_tags.yaml", "--host", "0.0.0.0", "--data-dir", "/home/plc/data"]
+CMD ["plc-runtime", "run", "--config", "plc_runtime/default_project/hmi_tags.yaml", "--host", "0.0.0.0", "--data-dir", "/home/plc/data"]

@@ -5,7 +5,7 @@ services:
   plc1:
     build: .
     image: plc-runtime:latest
-    command: ["plc-runtime", "run", "--config", "hmi_tags.yaml", "--host", "0.0.0.0",
+    command: ["plc-runtime", "run", "--config", "plc_runtime/default_project/hmi_tags.yaml", "--host", "0.0.0.0",
               "--data-dir", "/home/plc/data"]
     ports:
       - "127.0.0.1:5020:5020"
@@ -16,7 +16,7 @@ services:
   plc2:
     image: plc-runtime:latest
     depends_on: [plc1]
-    command: ["plc-runtime", "run", "--config", "hmi_tags.yaml", "--host", "0.0.0.0",
+    command: ["plc-runtime", "run", "--config", "plc_runtime/default_project/hmi_tags.yaml", "--host", "0.0.0.0",
               "--data-dir", "/home/plc/data"]
     ports:
       - "127.0.0.1:5021:5020"
@@ -30,7 +30,7 @@ services:
       plc1:
         condition: service_healthy
     # reads the flow and pressure of plc1 over Modbus TCP once a second and logs them
-    command: ["plc-runtime", "read", "--config", "hmi_tags.yaml", "--host", "plc1",
+    command: ["plc-runtime", "read", "--config", "plc_runtime/default_project/hmi_tags.yaml", "--host", "plc1",
               "--port", "5020", "--every", "1", "spray.flow_pv", "spray.pressure_pv"]
 
 volumes:

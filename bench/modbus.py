@@ -52,6 +52,8 @@ import numpy as np
 import psutil
 import yaml
 
+from plc_runtime.default_project import PROJECT_FILE
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = 1000  # first holding register of the benchmark block (clear of the default project)
 COUNT = 125
@@ -61,7 +63,7 @@ BLOCK = [("REAL", 2)] * 31 + [("DINT", 2)] * 15 + [("INT", 1)] * 33
 
 def bench_project(folder: Path) -> Path:
     """The default project plus a 125-register holding block; Modbus on port 0, no OPC UA."""
-    data = yaml.safe_load((ROOT / "hmi_tags.yaml").read_text(encoding="utf-8"))
+    data = yaml.safe_load(PROJECT_FILE.read_text(encoding="utf-8"))
     address = BASE
     for i, (typ, n) in enumerate(BLOCK):
         data["tags"].append(

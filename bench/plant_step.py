@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.io.sim import SimDriver
 from plc_runtime.testing import PlcHarness
 from sim_plant.hydraulics import relief_flow_lpm
@@ -87,7 +88,7 @@ def scipy_run(steps: list[tuple[float, tuple[bool, bool, bool]]]) -> tuple[float
 
 
 def engine_us_per_cycle(driver: object) -> float:
-    plc = PlcHarness(ROOT / "hmi_tags.yaml", driver=driver)  # type: ignore[arg-type]
+    plc = PlcHarness(PROJECT_FILE, driver=driver)  # type: ignore[arg-type]
     plc.run_for(2.0)
     best = math.inf
     for _ in range(5):

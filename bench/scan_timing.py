@@ -5,7 +5,7 @@ interval and a bare loop at the same period, alternating them in rounds within o
 both see the same machine load, and prints p50/p99/max lateness and the p99 ratio (goal
 <= 1.2x). Then the virtual-clock speed: scans per second and times real time.
 
-    python -m bench.scan_timing [--rounds 6] [--seconds 5] [--config hmi_tags.yaml]
+    python -m bench.scan_timing [--rounds 6] [--seconds 5] [--config FILE]
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import PlcConfig, load, with_overrides
 from plc_runtime.scan.clock import RealClock, VirtualClock
 from plc_runtime.scan.engine import ScanEngine
@@ -58,7 +59,7 @@ def virtual_speed(cfg: PlcConfig, virtual_s: float) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--config", default="hmi_tags.yaml")
+    ap.add_argument("--config", default=str(PROJECT_FILE))
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--seconds", type=float, default=5.0, help="per side per round")
     ap.add_argument("--interval-ms", type=float, default=10.0)

@@ -29,6 +29,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from bench.common import emit, machine
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.program import Program, ScanContext, TagBinder
 from plc_runtime.project.loader import PlcConfig, load
 from plc_runtime.testing import PlcHarness
@@ -90,7 +91,7 @@ def scan_times_us(plc: PlcHarness, seconds: float) -> list[float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default=str(ROOT / "hmi_tags.yaml"))
+    ap.add_argument("--config", default=str(PROJECT_FILE))
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--seconds", type=float, default=5.0, help="virtual seconds per round")
     args = ap.parse_args(argv)

@@ -25,6 +25,7 @@ from typing import Any
 
 import psutil
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 
 from .common import emit, machine
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     emit("soak_memory_growth_mb", minutes=args.minutes, rss_growth_mb=growth,
          rss_end_mb={r: round(v[0], 1) for r, v in end.items()}, open_files_warm_end=fds,
          modbus_requests=counts[0] + counts[1], opcua_sessions=counts[2],
-         goal="growth < 5 MB, open files stable", config=str(load("hmi_tags.yaml").path),
+         goal="growth < 5 MB, open files stable", config=str(load(PROJECT_FILE).path),
          **machine())
     return 0
 

@@ -21,6 +21,8 @@ import time
 
 import numpy as np
 
+from plc_runtime.default_project import PROJECT_FILE
+
 from .common import emit, machine
 
 
@@ -59,7 +61,7 @@ def time_to_listen(cmd: list[str], ports: list[int], timeout: float = 60) -> flo
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--config", default="hmi_tags.yaml")
+    ap.add_argument("--config", default=str(PROJECT_FILE))
     args = ap.parse_args(argv)
     ours, bare = [], []
     first = 0.0

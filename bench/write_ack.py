@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import emit, machine, pct
+from plc_runtime.default_project import PROJECT_FILE
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -90,7 +91,7 @@ def bare_server() -> Iterator[int]:
 
 @contextlib.contextmanager
 def runtime_server(folder: Path) -> Iterator[int]:
-    text = (ROOT / "hmi_tags.yaml").read_text(encoding="utf-8")
+    text = PROJECT_FILE.read_text(encoding="utf-8")
     project = folder / "project.yaml"
     project.write_text(text.replace("  opcua:\n", "  opcua:\n    enabled: false\n", 1))
     port = free_port()

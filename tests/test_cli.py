@@ -14,10 +14,11 @@ import pytest
 import yaml
 
 from plc_runtime.cli import main
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 
 REPO = Path(__file__).resolve().parent.parent
-DEFAULT = str(REPO / "hmi_tags.yaml")
+DEFAULT = str(PROJECT_FILE)
 
 
 def test_check_ok(capsys: pytest.CaptureFixture[str]) -> None:

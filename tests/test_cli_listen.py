@@ -20,12 +20,13 @@ import pytest
 from plc_runtime.comm.listen import ListenError
 from plc_runtime.comm.modbus.server import ModbusServer
 from plc_runtime.comm.opcua.server import OpcuaServer
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load, with_overrides
 from plc_runtime.runner.split import SplitRuntime
 from plc_runtime.scan.engine import ScanEngine
 
 REPO = Path(__file__).resolve().parent.parent
-DEFAULT = str(REPO / "hmi_tags.yaml")
+DEFAULT = str(PROJECT_FILE)
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.iectypes import IecType
 from plc_runtime.project.loader import ConfigError, load, loads
 
@@ -50,7 +51,7 @@ def test_base_is_valid() -> None:
 
 
 def test_default_project_is_valid() -> None:
-    cfg = load(REPO / "hmi_tags.yaml")
+    cfg = load(PROJECT_FILE)
     assert cfg.tag("spray.flow_sp").writable
     assert cfg.tag("spray.enable").initial is True
 

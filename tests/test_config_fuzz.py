@@ -11,10 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from plc_runtime.cli import main
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import ConfigError, loads
 
 REPO = Path(__file__).resolve().parent.parent
-DEFAULT = (REPO / "hmi_tags.yaml").read_text()
+DEFAULT = PROJECT_FILE.read_text()
 
 
 def sub(old: str, new: str, count: int = 1) -> str:
@@ -115,7 +116,7 @@ def test_random_damage_never_crashes_the_loader(data: st.DataObject) -> None:
         else:
             text = text[:i]
     try:
-        loads(text, filename="fuzz.yaml", base_dir=REPO)
+        loads(text, filename="fuzz.yaml", base_dir=PROJECT_FILE.parent)
     except ConfigError as exc:
         assert exc.issues
         for issue in exc.issues:

@@ -15,6 +15,7 @@ import pytest
 import yaml
 
 from plc_runtime.cli import build_parser
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 
 REPO = Path(__file__).resolve().parent.parent
@@ -54,7 +55,7 @@ def test_dockerfile_basics() -> None:
     assert 'pip install -e ".[test]"' in DOCKERFILE  # the README's install
     user = instructions("USER")[-1]
     assert re.fullmatch(r"[1-9]\d*:[1-9]\d*", user)  # numeric and not root
-    cfg = load(REPO / "hmi_tags.yaml")
+    cfg = load(PROJECT_FILE)
     opcua_port = urllib.parse.urlparse(cfg.opcua.endpoint).port
     assert sorted(int(p) for p in instructions("EXPOSE")[0].split()) == sorted(
         [cfg.modbus.port, opcua_port])
@@ -63,7 +64,7 @@ def test_dockerfile_basics() -> None:
 def test_compose_lab() -> None:
     services = COMPOSE["services"]
     assert {"plc1", "plc2", "poller"} <= set(services)
-    cfg = load(REPO / "hmi_tags.yaml")
+    cfg = load(PROJECT_FILE)
     opcua_port = urllib.parse.urlparse(cfg.opcua.endpoint).port
     host_ports = []
     for name, svc in services.items():

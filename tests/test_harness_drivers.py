@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.io import DRIVERS, NullDriver
 from plc_runtime.io.sim import SimDriver
 from plc_runtime.io.sim_paper import PaperPlantDriver
@@ -127,7 +128,7 @@ def test_params_for_the_projects_own_driver_replace_its_io_params() -> None:
 
 
 def test_sim_runs_the_spray_plant_with_the_given_speed_profile(tmp_path: Path) -> None:
-    cfg = load(ROOT / "hmi_tags.yaml")
+    cfg = load(PROJECT_FILE)
     cfg = replace(cfg, io=replace(cfg.io, driver="none", cls=NullDriver, params=NoParams()))
     profile = {"speed_profile": [[0.0, 0.0], [1.0, 3.0]], "speed_accel_kmh_s": 50.0}
     with PlcHarness(cfg, driver="sim", driver_params=profile, data_dir=tmp_path) as plc:

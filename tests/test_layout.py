@@ -15,6 +15,8 @@ PKG = Path(__file__).resolve().parents[1] / "plc_runtime"
 ALLOWED: dict[str, set[str]] = {
     "image": set(),
     "blocks": set(),
+    # the default project's programs stand on the blocks and the programs API
+    "default_project": {"image", "blocks", "program"},
     "program": {"image", "blocks"},  # ST programs instantiate the blocks (program.st.fblib)
     "io": {"image", "program"},
     "project": {"image", "program", "io"},
@@ -22,7 +24,7 @@ ALLOWED: dict[str, set[str]] = {
     "comm": {"image", "program", "project"},
     "runner": {"image", "program", "io", "project", "scan", "comm"},
     "testing": {"image", "program", "io", "project", "scan"},
-    "reports": {"image", "program", "io", "project", "scan", "testing"},
+    "reports": {"image", "program", "io", "project", "scan", "testing", "default_project"},
     "tuning": {"blocks"},  # the paper's PID rule and the batch search of fuzzy factors
 }
 TOP = {"commands", "cli", "__init__", "__main__"}  # the command line may import anything

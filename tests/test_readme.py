@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.tagtable import to_markdown
 from plc_runtime.project.loader import load
 
@@ -25,7 +26,7 @@ def test_starts_with_the_two_commands() -> None:
 
 def test_tag_table_is_generated_from_the_default_project() -> None:
     table = README.split("<!-- tags:begin -->\n")[1].split("<!-- tags:end -->")[0]
-    expected = to_markdown(load(REPO / "hmi_tags.yaml").user_tags)
+    expected = to_markdown(load(PROJECT_FILE).user_tags)
     assert table == expected, "regenerate with: plc-runtime tags --format md --user-only"
 
 
@@ -41,7 +42,7 @@ def test_testing_example_is_the_test_file() -> None:
 
 def test_modbus_map_is_the_generated_full_table() -> None:
     section = README.split("### The map of the default project")[1].split("### ")[0]
-    expected = to_markdown(load(REPO / "hmi_tags.yaml").tags)
+    expected = to_markdown(load(PROJECT_FILE).tags)
     assert expected in section, "regenerate with: plc-runtime tags --format md"
 
 
@@ -79,7 +80,7 @@ def test_write_rejected_comes_from_plc_runtime_testing(tmp_path: Path) -> None:
     from plc_runtime.testing import PlcHarness, WriteRejected
 
     assert re.search(r"`WriteRejected`, from\s+`plc_runtime\.testing`", README)
-    plc = PlcHarness(REPO / "hmi_tags.yaml", data_dir=tmp_path)
+    plc = PlcHarness(PROJECT_FILE, data_dir=tmp_path)
     try:
         plc.run_for(0.1)
         before = plc.read("spray.flow_sp")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.iectypes import IecType
 from plc_runtime.image.tagspec import TagSpec
 from plc_runtime.project.loader import load, loads, with_overrides
@@ -202,7 +203,7 @@ def test_kill_minus_nine_at_random_moments(tmp_path: Path) -> None:
 
 
 def test_default_project_retains_operator_setpoints(tmp_path: Path) -> None:
-    cfg = with_overrides(load(HERE.parent / "hmi_tags.yaml"), data_dir=tmp_path)
+    cfg = with_overrides(load(PROJECT_FILE), data_dir=tmp_path)
     eng = ScanEngine(cfg, VirtualClock())
     eng.submit({"spray.flow_sp": 6.5})
     eng.run_for(0.1)

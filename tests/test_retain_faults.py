@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import PlcConfig, loads, with_overrides
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.engine import ScanEngine
@@ -253,7 +254,7 @@ def test_plc_runtime_run_in_process_exits_1_naming_what_a_full_disk_kept_from_it
     data = small / "data"
     data.mkdir()
     fill(small)
-    project = Path(__file__).resolve().parent.parent / "hmi_tags.yaml"
+    project = PROJECT_FILE
     with caplog.at_level(logging.INFO):
         code = main(["run", "--config", str(project), "--data-dir", str(data), "--virtual",
                      "--no-comm", "--duration", "0.5"])

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import ConfigError, load, loads
 from tests.runtime.support import RunningRuntime, project_without_opcua
 
@@ -19,7 +20,7 @@ def test_defaults_listen_on_loopback_only() -> None:
     assert cfg.modbus.host == "127.0.0.1" and not cfg.modbus.read_only
     assert urllib.parse.urlparse(cfg.opcua.endpoint).hostname == "127.0.0.1"
     assert cfg.opcua.anonymous == "read" and cfg.opcua.users == ()
-    default = load(REPO / "hmi_tags.yaml")
+    default = load(PROJECT_FILE)
     assert default.modbus.host == "127.0.0.1"
     assert urllib.parse.urlparse(default.opcua.endpoint).hostname == "127.0.0.1"
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.systags import STATE_FAULT, STATE_RUN, STATE_STOP
 from plc_runtime.image.tags import APPLIED, Snapshot, validate_writes
 from plc_runtime.project.loader import load, with_overrides
@@ -49,7 +50,7 @@ async def write_through_bus(rt: SplitRuntime, writes: dict[str, object]) -> str:
 
 @pytest.mark.slow
 def test_engine_death_shows_fault_and_restarts_in_stop(tmp_path: Path) -> None:
-    cfg = with_overrides(load(REPO / "hmi_tags.yaml"), data_dir=tmp_path,
+    cfg = with_overrides(load(PROJECT_FILE), data_dir=tmp_path,
                          modbus_enabled=False, opcua_enabled=False)
     rt = SplitRuntime(cfg, restart_backoff_s=0.2)
     th = threading.Thread(target=rt.run, kwargs={"duration_s": 60}, daemon=True)

@@ -24,13 +24,13 @@ from sim_plant.ground import SpeedProfile, field_pass
 from sim_plant.metrics import step_metrics, within_band_share
 from sim_plant.scenarios import Event, Goal, Scenario, ScenarioError
 
+from ..default_project import PAPER_FILE, PROJECT_FILE
 from ..io.sim import SimDriver
 from ..project.loader import PlcConfig, load
 from ..testing import PlcHarness
 
 __all__ = ["ScenarioRun", "default_project", "paper_project", "run_scenario"]
 
-ROOT = Path(__file__).resolve().parents[2]  # the checkout (programs/, hmi_tags.yaml)
 # spray-project tags recorded after the measured ones (those the project declares)
 SPRAY_COLUMNS = ("spray.flow_pv", "spray.flow_ref", "spray.pressure_sp", "spray.pressure_pv",
                  "sim.pressure_true", "sim.pump_speed_actual", "robot.speed", "sim.rate_true",
@@ -43,11 +43,11 @@ Progress = Callable[[float, float], None]
 def default_project() -> Path:
     """``hmi_tags.yaml`` of the current folder, else the one shipped beside the package."""
     here = Path("hmi_tags.yaml")
-    return here if here.is_file() else ROOT / "hmi_tags.yaml"
+    return here if here.is_file() else PROJECT_FILE
 
 
 def paper_project() -> Path:
-    return ROOT / "programs" / "paper.yaml"
+    return PAPER_FILE
 
 
 def _col_name(tag: str) -> str:

@@ -10,6 +10,7 @@ from modbus_support import TYPES, load_project, regs_of, types_yaml
 
 from plc_runtime.comm.modbus.image import TableImage
 from plc_runtime.comm.modbus.regmap import ExceptionCode, Refused, RegisterMap
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.tags import ProcessImage
 from plc_runtime.project.loader import PlcConfig, load
 
@@ -53,7 +54,7 @@ def test_tables_hold_each_type_at_its_declared_place(cfg: PlcConfig) -> None:
 
 
 def test_system_tags_of_the_default_project_are_mapped() -> None:
-    cfg = load(ROOT / "hmi_tags.yaml")
+    cfg = load(PROJECT_FILE)
     m = RegisterMap(cfg.tags)
     ir, di, co = m.table("input_register"), m.table("discrete_input"), m.table("coil")
     assert ir.entry_at(9000).tag.name == "plc.state"

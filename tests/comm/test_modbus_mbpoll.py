@@ -27,6 +27,7 @@ from modbus_support import (
 )
 
 from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load, with_overrides
 from plc_runtime.runner.runtime import Runtime, ScaledClock
 
@@ -183,7 +184,7 @@ async def test_flow_follows_a_setpoint_written_with_mbpoll(tmp_path: Path) -> No
     """The README session: the default project under ``Runtime``, on a clock running 5x
     real time (threads, sockets and mbpoll are real; the plant just settles 5x faster)."""
     cfg = with_overrides(
-        load(ROOT / "hmi_tags.yaml"), data_dir=tmp_path, modbus_port=0, opcua_enabled=False
+        load(PROJECT_FILE), data_dir=tmp_path, modbus_port=0, opcua_enabled=False
     )
     rt = Runtime(cfg, ScaledClock(5.0))
     thread = threading.Thread(target=rt.run, name="runtime", daemon=True)

@@ -17,10 +17,11 @@ from pathlib import Path
 from modbus_support import served, until_queued
 from pymodbus.client import AsyncModbusTcpClient
 
+from plc_runtime.default_project import PROJECT_FILE
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.project.loader import load, with_overrides
-from programs.spray_cascade import SprayCascade
 
-DEFAULT = Path(__file__).resolve().parents[2] / "hmi_tags.yaml"
+DEFAULT = PROJECT_FILE
 MODE_HR, ACTIVATE_COIL, STATE_IR = 40, 20, 40  # the default project's map
 COMMANDS = 200
 

@@ -32,6 +32,7 @@ from modbus_support import (
 from pymodbus.client import AsyncModbusTcpClient
 
 from plc_runtime.comm.modbus.server import ModbusServer
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.tags import Snapshot, WriteTicket
 from plc_runtime.project.loader import load, with_overrides
 from plc_runtime.scan.engine import ScanEngine
@@ -329,7 +330,7 @@ async def test_unit_id_is_configurable(tmp_path: Path) -> None:
 
 
 async def test_system_tags_are_served(tmp_path: Path) -> None:
-    cfg = with_overrides(load(ROOT / "hmi_tags.yaml"), data_dir=tmp_path, modbus_port=0)
+    cfg = with_overrides(load(PROJECT_FILE), data_dir=tmp_path, modbus_port=0)
     async with served(cfg) as s:
         s.step(5)
         async with client_of(s) as c:

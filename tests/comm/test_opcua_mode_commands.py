@@ -12,18 +12,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 from opcua_client_worker import ClientProcess
 from opcua_support import RunningServer, running
 
 from plc_runtime.comm.passwords import hash_password
+from plc_runtime.default_project import PROJECT_FILE
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.project.loader import UserSpec, load, with_overrides
 from plc_runtime.scan.engine import ScanEngine
-from programs.spray_cascade import SprayCascade
 
-DEFAULT = Path(__file__).resolve().parents[2] / "hmi_tags.yaml"
+DEFAULT = PROJECT_FILE
 PID = "ns=2;s=/PLC/Programs/cascade/pressure_pid"
 CALLS = 300  # the 1000 of the issue run on the harness (tests/programs/test_cascade_modes.py)
 

@@ -11,6 +11,7 @@ import pytest
 
 from plc_runtime.cli import main
 from plc_runtime.comm.passwords import verify_password
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,8 +37,8 @@ def only_insertions(before: str, after: str) -> list[str]:
 @pytest.fixture
 def project(tmp_path: Path) -> Path:
     path = tmp_path / "hmi_tags.yaml"
-    shutil.copy(ROOT / "hmi_tags.yaml", path)
-    shutil.copytree(ROOT / "programs", tmp_path / "programs")
+    shutil.copy(PROJECT_FILE, path)
+    shutil.copytree(PROJECT_FILE.parent / "programs", tmp_path / "programs")
     return path
 
 

@@ -14,10 +14,11 @@ from packaging.specifiers import SpecifierSet
 
 from plc_runtime.comm import versions
 from plc_runtime.comm.versions import SUPPORTED, UnsupportedLibrary, library_problems
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load, with_overrides
 
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT = REPO / "hmi_tags.yaml"
+DEFAULT = PROJECT_FILE
 
 
 def fake(**found: str) -> object:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.image.tags import Layout, ProcessImage
 from plc_runtime.io.sim import SimDriver, SimTags
 from plc_runtime.project.loader import ConfigError, PlcConfig, load
@@ -225,7 +226,7 @@ def test_ground_speed_profile_speed_command_and_rate(tmp_path: Path) -> None:
 
 
 def test_default_project_binds_with_the_default_params(tmp_path: Path) -> None:
-    with PlcHarness(ROOT / "hmi_tags.yaml", driver=SimDriver(), data_dir=tmp_path) as plc:
+    with PlcHarness(PROJECT_FILE, driver=SimDriver(), data_dir=tmp_path) as plc:
         drv = plc.engine.driver
         assert isinstance(drv, SimDriver)
         bound = drv.bound_tags()

@@ -7,10 +7,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import PlcConfig
 
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT = REPO / "hmi_tags.yaml"
+DEFAULT = PROJECT_FILE
 # the default boom: 12 ISO 110-01 nozzles (0.40 L/min at 3 bar each), 3 sections of 2 m
 K_NOZZLE = 0.40 / math.sqrt(3.0)  # L/min per sqrt(bar)
 K_BOOM = 12 * K_NOZZLE

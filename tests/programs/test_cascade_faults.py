@@ -14,9 +14,9 @@ import pytest
 
 from plc_runtime.blocks.pid_compact import PIDCompact
 from plc_runtime.blocks.pid_params import ERR_INPUT_PER
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.io.sim import SimDriver
 from plc_runtime.testing import PlcHarness
-from programs.spray_cascade import SprayCascade
 from sim_plant.sensors import SensorFault
 
 Cascade = Callable[..., PlcHarness]

@@ -19,8 +19,8 @@ from collections.abc import Callable
 
 import pytest
 
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.testing import PlcHarness
-from programs.spray_cascade import SprayCascade
 
 Cascade = Callable[..., PlcHarness]
 PERIOD = 40  # scans: lcm of pressure_every 4, flow_every 8, status_every 10

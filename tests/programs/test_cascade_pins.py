@@ -12,8 +12,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.testing import PlcHarness
-from programs.spray_cascade import SprayCascade
 
 Cascade = Callable[..., PlcHarness]
 

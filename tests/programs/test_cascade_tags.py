@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 from cascade_helpers import DEFAULT
 
+from plc_runtime.default_project.programs.cascade_tags import CascadeTags
 from plc_runtime.project.loader import ConfigError, load
 from plc_runtime.testing import PlcHarness
-from programs.cascade_tags import CascadeTags
 
 RENAMES = {
     "spray.enable": "boom.enable",

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from plc_runtime.blocks.pid_params import ERR_PRETUNE_TOO_CLOSE
+from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 from plc_runtime.testing import PlcHarness
-from programs.spray_cascade import SprayCascade
 
 Cascade = Callable[..., PlcHarness]
 SECTIONS = ("spray.section_1", "spray.section_2", "spray.section_3")

@@ -149,7 +149,7 @@ def test_the_other_controller_choices_reach_the_setpoint(cascade: Cascade,
 
 
 def test_bad_parameters_are_refused() -> None:
-    from programs.spray_cascade import SprayCascade
+    from plc_runtime.default_project.programs.spray_cascade import SprayCascade
 
     with pytest.raises(ValueError, match="one entry per section"):
         SprayCascade.Params(section_width_m=(2.0, 2.0), nozzles_per_section=(4, 4, 4))

@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from plc_runtime.default_project import PROJECT_FILE
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -23,7 +25,8 @@ def free_port() -> int:
 
 
 def project_without_opcua(tmp: Path, text: str | None = None) -> Path:
-    text = text if text is not None else (REPO / "hmi_tags.yaml").read_text()
+    text = text if text is not None else PROJECT_FILE.read_text().replace(
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     assert "  opcua:\n" in text
     p = tmp / "project.yaml"
     p.write_text(text.replace("  opcua:\n", "  opcua:\n    enabled: false\n", 1))

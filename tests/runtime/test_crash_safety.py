@@ -14,16 +14,18 @@ import numpy as np
 import pytest
 
 from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 from plc_runtime.scan.retain import Generation, RetainStore
-from tests.runtime.support import REPO, RunningRuntime, project_without_opcua, wait_group_gone
+from tests.runtime.support import RunningRuntime, project_without_opcua, wait_group_gone
 
 pytestmark = pytest.mark.slow
 RETAINED = ("spray.flow_sp", "spray.rate_sp", "spray.enable")
 
 
 def test_sigkill_at_random_moments(tmp_path: Path) -> None:
-    text = (REPO / "hmi_tags.yaml").read_text()
+    text = PROJECT_FILE.read_text().replace(
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     assert "retain_interval_ms: 1000" in text
     project = project_without_opcua(tmp_path, text.replace("retain_interval_ms: 1000",
                                                            "retain_interval_ms: 50"))

@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.comm.passwords import hash_password
+from plc_runtime.default_project import PROJECT_FILE
 from tests.comm.opcua_client_worker import ClientProcess
-from tests.runtime.support import REPO, RunningRuntime
+from tests.runtime.support import RunningRuntime
 
 pytestmark = pytest.mark.slow
 
@@ -26,7 +27,7 @@ PASSWORD = "otto-pass-1"
 
 @pytest.fixture
 def runtime(tmp_path: Path) -> Iterator[RunningRuntime]:
-    text = (REPO / "hmi_tags.yaml").read_text()
+    text = PROJECT_FILE.read_text()
     user = (f"    users:\n      - name: otto\n        role: operator\n"
             f"        password_hash: '{hash_password(PASSWORD, n=2**10)}'\n")
     assert "    anonymous: read\n" in text

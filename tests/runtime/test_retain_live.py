@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 
 from plc_runtime.comm.modbus.tagclient import TagClient
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import load
 from tests.comm.opcua_client_worker import ClientProcess
-from tests.runtime.support import REPO, RunningRuntime, wait_for
+from tests.runtime.support import RunningRuntime, wait_for
 from tests.small_fs import fill, mounted_tmpfs, need_root
 from tests.test_retain_faults import on_disk
 
@@ -31,7 +32,8 @@ def small(tmp_path: Path) -> Iterator[Path]:
 def test_full_disk_alarm_over_modbus_and_opcua_and_a_stop_that_names_what_is_lost(
     tmp_path: Path, small: Path
 ) -> None:
-    text = (REPO / "hmi_tags.yaml").read_text()
+    text = PROJECT_FILE.read_text().replace(
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     assert "retain_interval_ms: 1000" in text
     project = tmp_path / "project.yaml"
     text = text.replace("retain_interval_ms: 1000", "retain_interval_ms: 100")

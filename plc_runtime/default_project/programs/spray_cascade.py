@@ -69,11 +69,12 @@ from plc_runtime.blocks.fuzzy_vu import ContractionExpansion, VariableUniverse
 from plc_runtime.blocks.pid_compact import PIDCompact, PIDCompactParams
 from plc_runtime.blocks.pid_params import Scaling
 from plc_runtime.program import Program, ScanContext, TagBinder
-from programs.cascade_alarms import CascadeAlarms
-from programs.cascade_flow import FlowLoop
-from programs.cascade_pins import FuzzyPins, PIDCompactPins
-from programs.cascade_pressure import PressureLoop
-from programs.cascade_tags import CascadeTags
+
+from .cascade_alarms import CascadeAlarms
+from .cascade_flow import FlowLoop
+from .cascade_pins import FuzzyPins, PIDCompactPins
+from .cascade_pressure import PressureLoop
+from .cascade_tags import CascadeTags
 
 __all__ = ["SprayCascade"]
 

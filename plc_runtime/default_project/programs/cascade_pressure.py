@@ -33,9 +33,10 @@ from plc_runtime.blocks.pid_params import (
     PRETUNING,
 )
 from plc_runtime.program import TagBinder
-from programs.cascade_alarms import CascadeAlarms
-from programs.cascade_pins import PIDCompactPins
-from programs.cascade_tags import CascadeTags
+
+from .cascade_alarms import CascadeAlarms
+from .cascade_pins import PIDCompactPins
+from .cascade_tags import CascadeTags
 
 __all__ = ["RAW_OVERFLOW", "RAW_UNDERFLOW", "PressureLoop"]
 

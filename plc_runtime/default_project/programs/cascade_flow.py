@@ -20,10 +20,11 @@ from typing import TYPE_CHECKING
 
 from plc_runtime.blocks.fuzzy_pid import FuzzyPID, FuzzyPIDInputs
 from plc_runtime.program import TagBinder
-from programs.cascade_pins import FuzzyPins
+
+from .cascade_pins import FuzzyPins
 
 if TYPE_CHECKING:
-    from programs.spray_cascade import SprayCascade
+    from .spray_cascade import SprayCascade
 
 __all__ = ["FlowLoop"]
 

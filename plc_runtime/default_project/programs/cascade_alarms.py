@@ -26,7 +26,8 @@ from __future__ import annotations
 
 from plc_runtime.blocks.iec import TON
 from plc_runtime.program import TagBinder
-from programs.cascade_tags import CascadeTags
+
+from .cascade_tags import CascadeTags
 
 __all__ = ["CascadeAlarms"]
 
