@@ -1,9 +1,9 @@
 """Simulation scenarios as data: ``scenarios.yaml`` beside this file, loaded and checked.
 
 A scenario is a run on the virtual clock from rest: which project (``default``: the spray
-project; ``paper``: the paper's reference loop, ``programs/paper.yaml``), how long, what
-happens when (events), what is measured, and the goals. ``plc_runtime.reports.scenario`` runs
-them; ``plc-runtime simulate --list`` lists them.
+project; ``paper``: the paper's reference loop, ``plc_runtime/default_project/paper.yaml``),
+how long, what happens when (events), what is measured, and the goals.
+``plc_runtime.reports.scenario`` runs them; ``plc-runtime simulate --list`` lists them.
 
 Keys of a scenario:
 

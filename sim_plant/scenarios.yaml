@@ -2,7 +2,7 @@
 # sim_plant/scenarios.py, which documents every key). Times in s from the start of the run;
 # every run starts from rest (pump off, line empty) on the virtual clock.
 #
-# project: default = the spray project (hmi_tags.yaml or --config), paper = programs/paper.yaml
+# project: default = the spray project (hmi_tags.yaml or --config), paper = plc_runtime/default_project/paper.yaml
 # events:  write {tag: value} (a client write) | fault {sensor, code} | clog {fraction,
 #          section | nozzles} | speed {kmh} | speed_profile {points | field_pass}
 # measure: step | recovery | rate | fault (what is measured, see sim_plant/scenarios.py)

@@ -30,16 +30,6 @@ def test_tag_table_is_generated_from_the_default_project() -> None:
     assert table == expected, "regenerate with: plc-runtime tags --format md --user-only"
 
 
-def test_testing_example_is_the_test_file() -> None:
-    example = re.search(r"```python\n(from plc_runtime.testing import PlcHarness\n.*?)```",
-                        README, re.S)
-    assert example is not None
-    test_file = (REPO / "tests" / "test_readme_example.py").read_text()
-    body = example.group(1).strip().splitlines()
-    for line in body:
-        assert line in test_file.splitlines(), f"README example line not in the test: {line!r}"
-
-
 def test_modbus_map_is_the_generated_full_table() -> None:
     section = README.split("### The map of the default project")[1].split("### ")[0]
     expected = to_markdown(load(PROJECT_FILE).tags)

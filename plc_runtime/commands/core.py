@@ -13,6 +13,7 @@ from typing import Any
 from ..comm import enabled_sections
 from ..comm.listen import ListenError, check_free
 from ..comm.versions import SUPPORTED, library_problems
+from ..default_project import PROJECT_FILE
 from ..image.tagtable import to_csv, to_markdown, to_table
 from ..project.binding import validate
 from ..project.loader import ConfigError, PlcConfig, load, with_overrides
@@ -21,23 +22,29 @@ from . import port, positive_number, positive_seconds
 
 log = logging.getLogger("plc_runtime.cli")
 DEFAULT_CONFIG = "hmi_tags.yaml"
+DEFAULT_HELP = (f"project file (default: {DEFAULT_CONFIG} of the current folder, else the "
+                "default project shipped with plc-runtime)")
 
 
-def add_config_arg(p: argparse.ArgumentParser, positional: bool = False) -> None:
+def default_config(fallback: bool = True) -> str:
+    """``hmi_tags.yaml`` of the current folder if there is one, else (with ``fallback``) the
+    default project inside the package, so that ``plc-runtime run`` works from any folder."""
+    if not fallback or Path(DEFAULT_CONFIG).is_file():
+        return DEFAULT_CONFIG
+    return str(PROJECT_FILE)
+
+
+def add_config_arg(
+    p: argparse.ArgumentParser, positional: bool = False, *, fallback: bool = True
+) -> None:
+    """``--config FILE`` (or a positional FILE). ``fallback=False`` for commands that edit
+    the file: they never edit the shipped default project unasked."""
+    default = default_config(fallback)
+    helptext = DEFAULT_HELP if fallback else f"project file (default {DEFAULT_CONFIG})"
     if positional:
-        p.add_argument(
-            "config",
-            nargs="?",
-            default=DEFAULT_CONFIG,
-            help=f"project file (default {DEFAULT_CONFIG})",
-        )
+        p.add_argument("config", nargs="?", default=default, help=helptext)
     else:
-        p.add_argument(
-            "--config",
-            "-c",
-            default=DEFAULT_CONFIG,
-            help=f"project file (default {DEFAULT_CONFIG})",
-        )
+        p.add_argument("--config", "-c", default=default, help=helptext)
 
 
 def load_or_report(path: str) -> PlcConfig | None:

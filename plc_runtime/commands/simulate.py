@@ -30,7 +30,8 @@ def register(sub: Any) -> None:
     p.add_argument("scenario", nargs="?", help="scenario name (see --list)")
     p.add_argument("--list", action="store_true", help="list the scenarios")
     p.add_argument("--config", "-c", metavar="FILE",
-                   help="project file (default: hmi_tags.yaml; programs/paper.yaml for paper-*)")
+                   help="project file (default: hmi_tags.yaml here, else the shipped "
+                   "default project; its paper.yaml for paper-*)")
     p.add_argument("--controller", choices=["pid", "fuzzy", "vufuzzy"],
                    help="paper scenarios: the controller (default fuzzy)")
     p.add_argument("--duration", type=positive_seconds, metavar="S", help="run S seconds instead")

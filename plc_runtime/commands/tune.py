@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
     f = tsub.add_parser("fuzzy", help="the fuzzy factors of the paper's loop (paper-a, paper-b)")
     f.add_argument("scenario", nargs="+", help="paper-a and/or paper-b (all must be met)")
     f.add_argument("--config", "-c", metavar="FILE",
-                   help="project file (default programs/paper.yaml)")
+                   help="project file (default: the shipped paper.yaml)")
     f.add_argument("--budget", type=int, default=20000, metavar="N",
                    help="candidates to simulate (default 20000)")
     f.add_argument("--batch", type=int, default=2000, metavar="N",

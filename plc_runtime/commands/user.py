@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
     a = usub.add_parser("add", help="add a user (or change one with --replace)")
     a.add_argument("name", help="login name (letters, digits, _)")
     a.add_argument("--role", required=True, choices=ROLES, help="viewer, operator or engineer")
-    add_config_arg(a)
+    add_config_arg(a, fallback=False)
     a.add_argument(
         "--password-stdin", action="store_true", help="read the password from stdin (first line)"
     )
@@ -108,7 +108,7 @@ def _write_atomic(path: Path, text: str) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, mode)
-        os.replace(tmp, path)
+        os.replace(tmp, path.resolve())  # a symlinked project file stays a link
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -1,7 +1,7 @@
 """The programs API: what a user program is and what it sees.
 
-A program is a class in ``programs/`` (or any importable module), named in the project
-file as ``module:Class``::
+A program is a class in ``programs/`` beside the project file (or in any importable module),
+named in the project file as ``module:Class``::
 
     from dataclasses import dataclass
     from plc_runtime.program import Program, ScanContext, TagBinder
@@ -29,14 +29,13 @@ declare a ``safe`` value to it.
 from __future__ import annotations
 
 import builtins
-import importlib
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
 from ..image.iectypes import IecType
 from ..image.tags import BoolHandle, FloatHandle, IntHandle, ProcessImage, Slot
+from .lookup import find_program_module
 
 
 @dataclass(frozen=True)
@@ -113,9 +112,10 @@ class Program:
         raise NotImplementedError(f"program {type(self).__name__} has no scan()")
 
 
-def resolve_program_class(ref: str, search_dir: Path | None = None) -> type[Program]:
-    """Turn ``module:Class`` into the class. The module is looked up as ``programs.<module>``
-    first, then as a top-level module (with ``search_dir`` on the path).
+def resolve_program_class(ref: str, project_dir: Path | None = None) -> type[Program]:
+    """Turn ``module:Class`` into the class. The module is looked up in ``programs/`` beside
+    the project file (``project_dir``) first, then among installed modules, then beside the
+    project file (see :mod:`plc_runtime.program.lookup`).
 
     Raises LookupError with a sentence saying what is missing.
     """
@@ -124,29 +124,11 @@ def resolve_program_class(ref: str, search_dir: Path | None = None) -> type[Prog
         raise LookupError(
             f"'{ref}' is not of the form module:Class (e.g. spray_cascade:SprayCascade)"
         )
-    module = None
-    tried = []
-    for candidate in (f"programs.{module_name}", module_name):
-        tried.append(candidate)
-        try:
-            module = importlib.import_module(candidate)
-            break
-        except ModuleNotFoundError as exc:
-            if exc.name is None or not candidate.startswith(exc.name):
-                raise LookupError(f"importing '{candidate}' failed: {exc}") from exc
-    if module is None and search_dir is not None:
-        sys.path.insert(0, str(search_dir))
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError:
-            module = None
-        finally:
-            sys.path.remove(str(search_dir))
-    if module is None:
-        raise LookupError(f"no program module '{module_name}' (looked for {', '.join(tried)})")
+    module = find_program_module(module_name, project_dir)
     cls = getattr(module, class_name, None)
     if cls is None:
-        raise LookupError(f"module '{module.__name__}' has no class '{class_name}'")
+        where = getattr(module, "__file__", None) or module.__name__
+        raise LookupError(f"module '{module_name}' ({where}) has no class '{class_name}'")
     if not (isinstance(cls, type) and issubclass(cls, Program)):
         raise LookupError(f"'{ref}' is not a subclass of plc_runtime.program.Program")
     return cls

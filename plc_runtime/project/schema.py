@@ -112,8 +112,8 @@ PROGRAM_SCHEMA = _obj(
     {
         "name": _str("Instance name, referenced by tasks", pattern=IDENT_PATTERN),
         "class": _str(
-            "module:Class; the module is looked up in programs/ first, "
-            "e.g. spray_cascade:SprayCascade"
+            "module:Class; the module is looked up in programs/ beside this file first, "
+            "then among installed modules, e.g. spray_cascade:SprayCascade"
         ),
         "params": {"type": "object", "description": "passed to the program's Params"},
         "source": _str("a Structured Text file (relative to this file), e.g. st/demo.st; "

@@ -293,7 +293,7 @@ def _tune_text(rep: Report) -> str:
             f"{t['seconds']:.0f} s ({t['candidates_per_minute']} candidates per minute on a "
             f"shared 2-core machine); {t['feasible']} of them meet every count on {scen}. "
             "The best by the score (`plc_runtime/tuning/search.py`) was written into "
-            "`programs/paper.yaml`. ")
+            "`plc_runtime/default_project/paper.yaml`. ")
     for label, r in t.get("by_rule_error", {}).items():
         how = "e = SP - PV, as the paper defines e" if label == "sp_minus_pv" else "PV - SP"
         b = r["best"]
@@ -377,12 +377,13 @@ end of the run (`sim_plant/metrics.py`).
 
 ## The paper's Tables 2 and 3
 
-Plant G(s) = 43956 / (0.0037 s^2 + s), exactly discretised (zero-order hold) at the
-0.5 ms task of `programs/paper.yaml`; the loop runs in the scan engine like any program
-(`programs/paper_loop.py`). The three controllers are one FuzzyPID block with the same
-base gains: **PID** with the fuzzy adaptation off, the **fuzzy PID** (Table 1 rules, the
-paper's structure: quantisation factors Ke, Kec, output scale Ku per gain), and the
-**variable-universe** fuzzy PID (the same, the E universe scaled by alpha(x)).
+Plant G(s) = 43956 / (0.0037 s^2 + s), exactly discretised (zero-order hold) at the 0.5 ms
+task of `plc_runtime/default_project/paper.yaml`; the loop runs in the scan engine like any
+program (`default_project/programs/paper_loop.py`). The three controllers are one FuzzyPID
+block with the same base gains: **PID** with the fuzzy adaptation off, the **fuzzy PID**
+(Table 1 rules, the paper's structure: quantisation factors Ke, Kec, output scale Ku per
+gain), and the **variable-universe** fuzzy PID (the same, the E universe scaled by
+alpha(x)).
 
 **The PID, by a stated rule.** The paper gives its PID law (eq. (1)-(4), on the error,
 L(s) = Kp + Ki/s + Kd s) but not its gains. Table 2 gives three figures of the PID's step
@@ -415,16 +416,17 @@ the tables report both.
 
 SPRAY_NOTES = """## The spray cascade on the simulated plant
 
-The default project (`hmi_tags.yaml`, program `programs/spray_cascade.py`) on the `sim`
-driver: a fuzzy PID flow loop (every 80 ms) whose correction, added to the target, gives
-the pressure setpoint through the nozzle law p = (q / K_open)^2, over a PIDCompact pressure
-loop (every 40 ms) driving the pump; plant stepped every 10 ms. Flow metrics are measured
-on the true boom flow (`sim.flow_true`; the flowmeter reading has 0.02 L/min of noise and
-a 0.1 s lag), from the operator's write. Recovery: the time after an event until the flow
-stays within +-5 % of its target. Field run: the share of time the true application rate
-(`sim.rate_true`) is within +-5 % of 200 L/ha, counted while the robot moves at or above
-the minimum spraying speed (`spray.min_speed`, 0.5 km/h); below it (the start from rest
-and the final stop) the program closes the sections by design and no rate is defined, so
-that time is not counted. The headland turn at 1.5 km/h is sprayed and counted.
+The default project (`plc_runtime/default_project/hmi_tags.yaml`, program
+`programs/spray_cascade.py` beside it) on the `sim` driver: a fuzzy PID flow loop (every 80
+ms) whose correction, added to the target, gives the pressure setpoint through the nozzle
+law p = (q / K_open)^2, over a PIDCompact pressure loop (every 40 ms) driving the pump;
+plant stepped every 10 ms. Flow metrics are measured on the true boom flow (`sim.flow_true`;
+the flowmeter reading has 0.02 L/min of noise and a 0.1 s lag), from the operator's write.
+Recovery: the time after an event until the flow stays within +-5 % of its target. Field
+run: the share of time the true application rate (`sim.rate_true`) is within +-5 % of 200
+L/ha, counted while the robot moves at or above the minimum spraying speed
+(`spray.min_speed`, 0.5 km/h); below it (the start from rest and the final stop) the program
+closes the sections by design and no rate is defined, so that time is not counted. The
+headland turn at 1.5 km/h is sprayed and counted.
 
 """

@@ -51,7 +51,7 @@ class PIDFigures:
 
 TABLE2_PID = PIDFigures(peak=5.809, peak_time_s=0.04, rest_time_s=0.01889)
 
-# The gains calibrate() finds, to five significant digits (committed in programs/paper.yaml).
+# The gains calibrate() finds, to five significant digits (committed in default_project/paper.yaml).
 PAPER_PID = (0.0027873, 0.16932, 3.0244e-5)
 
 

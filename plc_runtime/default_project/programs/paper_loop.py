@@ -13,7 +13,7 @@ So the three differ only in the gain adaptation: the comparison the paper makes.
 gains are the paper's PID by the rule of ``plc_runtime.tuning.paper_pid``; the fuzzy
 factors are found by ``plc-runtime tune fuzzy`` (``plc_runtime.tuning.search``). The
 gains in use and the fuzzy system's internals are written to tags for the CSV files.
-Project: ``programs/paper.yaml`` (a 0.5 ms task: the plant's lag is 3.7 ms).
+Project: ``plc_runtime/default_project/paper.yaml`` (a 0.5 ms task: the plant's lag is 3.7 ms).
 """
 
 from __future__ import annotations
