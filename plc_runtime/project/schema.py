@@ -17,6 +17,17 @@ IDENT_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*$"
 MODBUS_TABLES = ("coil", "discrete_input", "input_register", "holding_register")
 SECURITY_MODES = ("none", "basic256sha256_sign_encrypt")
 ROLES = ("viewer", "operator", "engineer")
+# the block types an instance may be (``instances[].type``): the function blocks of
+# plc_runtime.blocks, by class name; PID_Compact is S7's name of PIDCompact. The OPC UA server
+# shows the type as the instance's BlockType, and gives the PID types their methods
+# (StartPretuning, StartFineTuning, SetMode, AcknowledgeError): a misspelt type would
+# silently lose them, so an unknown one is refused at load.
+PID_BLOCK_TYPES = ("PIDCompact", "PID_Compact")
+BLOCK_TYPES = (
+    *PID_BLOCK_TYPES, "FuzzyPID",
+    "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "SR", "RS", "CTU", "CTD", "CTUD",
+    "LIMIT", "NORM_X", "SCALE_X", "PT1", "RAMP",
+)
 
 _value = {"type": ["number", "boolean", "string"]}
 
@@ -141,7 +152,10 @@ USER_SCHEMA = _obj(
 INSTANCE_SCHEMA = _obj(
     {
         "name": _str("Instance name, e.g. pressure_pid", pattern=IDENT_PATTERN),
-        "type": _str("Block type shown to clients, e.g. PIDCompact, FuzzyPID, TON"),
+        "type": {
+            "enum": list(BLOCK_TYPES),
+            "description": "Block type shown to clients (PID types get the PID methods)",
+        },
         "program": _str("The program that owns the instance"),
         "description": _str(),
         "pins": {

@@ -31,6 +31,7 @@ from ...image.iectypes import TYPE_INFO, IecType
 from ...image.tags import Snapshot
 from ...image.tagspec import TagSpec
 from ...project.loader import InstanceSpec, PlcConfig
+from ...project.schema import PID_BLOCK_TYPES
 from .units import eu_information
 
 __all__ = [
@@ -103,10 +104,11 @@ def is_analog(spec: TagSpec) -> bool:
 
 
 def is_pid(inst: InstanceSpec) -> bool:
-    """A PID_Compact instance (type PIDCompact, PID_Compact or PID): it gets the methods
+    """A PID_Compact instance (type PIDCompact or PID_Compact): it gets the methods
     StartPretuning, StartFineTuning, SetMode and AcknowledgeError, which answer
-    BadNotSupported where a pin they write is not wired. Other blocks (FuzzyPID) get none."""
-    return inst.type.replace("_", "").upper() in ("PIDCOMPACT", "PID")
+    BadNotSupported where a pin they write is not wired. Other blocks (FuzzyPID) get none;
+    the loader refuses a type that is no block (``project.schema.BLOCK_TYPES``)."""
+    return inst.type in PID_BLOCK_TYPES
 
 
 def access_level(spec: TagSpec) -> int:
