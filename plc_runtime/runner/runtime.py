@@ -21,6 +21,7 @@ from ..comm import CommServer, enabled_servers
 from ..project.loader import PlcConfig
 from ..scan.clock import Clock, RealClock
 from ..scan.engine import ScanEngine
+from .lifecycle import started
 
 log = logging.getLogger("plc_runtime.runner.runtime")
 
@@ -120,6 +121,10 @@ def switch_interval(seconds: float) -> Iterator[None]:
         sys.setswitchinterval(old)
 
 
+def _nothing() -> None:
+    """No servers to start."""
+
+
 class Runtime:
     """Engine + I/O + comm servers, started and stopped together."""
 
@@ -136,34 +141,30 @@ class Runtime:
         # the servers share the GIL with the scan here: switch threads more often while
         # they run (a process-wide setting, given back when the run ends)
         scoped = switch_interval(0.0005) if comm is not None else contextlib.nullcontext()
-        engine.start()
-        with scoped:
-            self._run(engine, comm, duration_s)
-
-    def _run(self, engine: ScanEngine, comm: CommThread | None, duration_s: float | None) -> None:
         try:
-            if comm is not None:
-                comm.start()
-            log.info(
-                "running %s: %d task(s), %d tag(s)",
-                self.config.project.name,
-                len(engine.tasks),
-                len(engine.layout),
-            )
-            with stop_on_signals(self.stop_event):
-                end_ns = (
-                    None if duration_s is None else engine.clock.now_ns() + round(duration_s * 1e9)
+            # restore, publish, start the servers, then the first deadline (``lifecycle``)
+            with started(engine, comm.start if comm is not None else _nothing), scoped:
+                log.info(
+                    "running %s: %d task(s), %d tag(s)",
+                    self.config.project.name,
+                    len(engine.tasks),
+                    len(engine.layout),
                 )
-                while not self.stop_event.is_set():
-                    if end_ns is not None and engine.next_due().next_ns >= end_ns:
-                        engine.clock.sleep_until_ns(end_ns)
-                        break
-                    engine.step()
+                self._loop(engine, duration_s)
         finally:
             if comm is not None:
                 comm.stop()
             engine.close()
             log.info("stopped after %d cycles", engine.cycle)
+
+    def _loop(self, engine: ScanEngine, duration_s: float | None) -> None:
+        with stop_on_signals(self.stop_event):
+            end_ns = None if duration_s is None else engine.t0_ns + round(duration_s * 1e9)
+            while not self.stop_event.is_set():
+                if end_ns is not None and engine.next_due().next_ns >= end_ns:
+                    engine.clock.sleep_until_ns(end_ns)
+                    break
+                engine.step()
 
     def stop(self) -> None:
         self.stop_event.set()

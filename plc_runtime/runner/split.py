@@ -57,6 +57,7 @@ from ..project.loader import PlcConfig
 from ..scan.clock import RealClock
 from ..scan.engine import ScanEngine
 from ..scan.retain import RetainNotSaved
+from .lifecycle import started
 from .runtime import stop_on_signals
 from .shm import ShmSnapshots
 from .writebus import AckBoard, WriteInbox, WriteOutbox
@@ -123,7 +124,8 @@ def _child_setup(level: int, parent: int, on_term: Callable[[], None] | None = N
 
 
 def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent,
-                ready: MPQueue[Any], start_state: int, level: int, parent: int) -> None:
+                ready: MPQueue[Any], servers_up: MPEvent, start_state: int, level: int,
+                parent: int) -> None:
     terminated = threading.Event()  # SIGTERM (also sent when the supervisor dies): clean stop
     _child_setup(level, parent, terminated.set)
     log.info("engine process priority: %s; memory %s", _engine_priority(), _lock_memory())
@@ -139,21 +141,25 @@ def engine_main(config: PlcConfig, shm_name: str, inbox_path: str, stop: MPEvent
     samples = array.array("d")
     first = eng.tasks[0] if eng.tasks else None
     code = 0
-    try:
-        eng.restore()  # retained values in the image before anyone can read it
-        shm.publish(eng.snapshot())
+
+    def wait_for_servers() -> None:
+        """The image is published: say so, then wait until the supervisor has seen the comm
+        servers listen (at once after a restart of the engine alone)."""
         ready.put(("engine", os.getpid(), []))
-        # what exists now (modules, config, the image) lives as long as the process: keep it
-        # out of the garbage collector's full passes, which would otherwise stall a scan
-        gc.collect()
-        gc.freeze()
-        eng.start()  # the first deadline is now: nothing slow between here and the loop
-        while not (stop.is_set() or terminated.is_set()):
-            run = eng.step()
-            if not eng.cycle & 255 and os.getppid() != parent:
-                break  # the supervisor is gone (where PR_SET_PDEATHSIG is not available)
-            if lateness_log and run is first:
-                samples.append(run.stats.late_ms)
+        while not servers_up.wait(0.05):
+            if stop.is_set() or terminated.is_set():
+                return
+
+    try:
+        # restore, publish, wait for the servers, freeze the heap, first deadline now
+        with started(eng, wait_for_servers):
+            ready.put(("scan", os.getpid(), [eng.t0_ns]))
+            while not (stop.is_set() or terminated.is_set()):
+                run = eng.step()
+                if not eng.cycle & 255 and os.getppid() != parent:
+                    break  # the supervisor is gone (where PR_SET_PDEATHSIG is not available)
+                if lateness_log and run is first:
+                    samples.append(run.stats.late_ms)
     finally:
         try:
             eng.close()
@@ -277,6 +283,10 @@ class SplitRuntime:
         self.engine_proc: BaseProcess | None = None
         self.comm_proc: BaseProcess | None = None
         self.ready_at: float | None = None
+        # CLOCK_MONOTONIC (one clock for every process): when the supervisor had seen the
+        # comm servers listen, and the engine's first deadline (``lifecycle``)
+        self.servers_up_ns: int | None = None
+        self.first_deadline_ns: int | None = None
 
     def _server_names(self) -> list[str]:
         return [s for s in SERVERS if getattr(self.config, s).enabled]
@@ -285,7 +295,8 @@ class SplitRuntime:
         p = self.ctx.Process(
             target=engine_main, name="plc-engine",
             args=(self.config, self.shm.name, self.inbox_path, self._stop, self._ready,
-                  start_state, logging.getLogger().getEffectiveLevel(), os.getpid()),
+                  self._servers_up, start_state, logging.getLogger().getEffectiveLevel(),
+                  os.getpid()),
         )
         p.start()
         return p
@@ -322,7 +333,8 @@ class SplitRuntime:
             try:
                 role, pid, info = self._ready.get(timeout=min(left, 0.2))
             except Exception:
-                procs = {"engine": self.engine_proc, "comm": self.comm_proc}
+                procs = {"engine": self.engine_proc, "scan": self.engine_proc,
+                         "comm": self.comm_proc}
                 for role_name in list(want):
                     p = procs[role_name]
                     if p is not None and p.exitcode is not None:
@@ -332,10 +344,15 @@ class SplitRuntime:
             if role == "failed":
                 raise ListenError(info)
             want.discard(role)
+            if role == "scan":  # the engine set its first deadline
+                if self.first_deadline_ns is None:
+                    self.first_deadline_ns = info[0]
+                continue
             log.info("%s process %d ready%s", role, pid, f" ({', '.join(info)})" if info else "")
 
     def run(self, duration_s: float | None = None) -> None:
         self._stop: MPEvent = self.ctx.Event()
+        self._servers_up: MPEvent = self.ctx.Event()  # the engine sets no deadline before it
         self._ready: MPQueue[Any] = self.ctx.Queue()
         self._tmp = tempfile.mkdtemp(prefix="plc-")  # short path: AF_UNIX limits it to 108
         self.inbox_path = str(Path(self._tmp) / "writes.sock")
@@ -351,6 +368,9 @@ class SplitRuntime:
                     want.add("comm")
                 self.engine_proc = self._start_engine(STATE_RUN)
                 self._wait_ready(want)
+                self.servers_up_ns = time.monotonic_ns()
+                self._servers_up.set()
+                self._wait_ready({"scan"})
                 self.ready_at = time.monotonic() - t0
                 log.info("running %s in 2 processes, ready in %.2f s", self.config.project.name,
                          self.ready_at)

@@ -287,6 +287,11 @@ class ScanEngine:
         self.run_until_ns(self.clock.now_ns() + round(seconds * 1e9))
 
     @property
+    def t0_ns(self) -> int:
+        """The clock's time of the first deadlines (0 before ``start``)."""
+        return self._t0_ns
+
+    @property
     def time_s(self) -> float:
         return (self.clock.now_ns() - self._t0_ns) / 1e9
 

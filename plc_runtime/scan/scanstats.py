@@ -17,6 +17,9 @@ class ScanStats:
         self.window = window
         self.every = every
         self._late = np.zeros(window, dtype=np.float64)
+        # numpy imports numpy.ma lazily at the first percentile (45-120 ms measured): pay it
+        # here, at build time, not in the first scan of a real-clock run
+        np.percentile(self._late[:1], (50, 99))
         self.reset()
 
     def reset(self) -> None:
