@@ -89,11 +89,15 @@ def test_the_default_project_runs_from_any_folder(tmp_path: Path) -> None:
     done = cli("check", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert f"{PROJECT_FILE}: OK: project 'spray-robot'" in done.stdout
-    done = cli("run", "--virtual", "--no-comm", "--duration", "0.5",
-               "--data-dir", str(tmp_path / "data"), cwd=tmp_path)
+    before = sorted(PROJECT_FILE.parent.rglob("*"))
+    done = cli("run", "--virtual", "--no-comm", "--duration", "0.5", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "stopped after 50 cycles" in done.stderr
     assert not (tmp_path / "hmi_tags.yaml").exists()
+    # its retained values land in the current folder, never inside the (installed) package
+    assert (tmp_path / ".plc-data").is_dir() and any((tmp_path / ".plc-data").iterdir())
+    assert [p for p in sorted(PROJECT_FILE.parent.rglob("*")) if "__pycache__" not in p.parts] == [
+        p for p in before if "__pycache__" not in p.parts]
 
 
 def test_the_default_projects_are_one_copy_inside_the_package() -> None:

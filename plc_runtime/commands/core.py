@@ -123,10 +123,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.speed is not None and not args.virtual:
         print("--speed goes with --virtual", file=sys.stderr)
         return 2
+    data_dir = Path(args.data_dir) if args.data_dir else None
+    if data_dir is None and Path(args.config).resolve() == PROJECT_FILE:
+        # the shipped project's folder may be an installed package: its retained values,
+        # certificates and history go to the current folder instead
+        data_dir = Path(".plc-data").resolve()
+        log.info("the default project keeps its data in %s (--data-dir to change)", data_dir)
     try:
         cfg = with_overrides(
             cfg,
-            data_dir=Path(args.data_dir) if args.data_dir else None,
+            data_dir=data_dir,
             modbus_port=args.modbus_port,
             opcua_port=args.opcua_port,
             host=args.host,
