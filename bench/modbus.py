@@ -64,6 +64,8 @@ BLOCK = [("REAL", 2)] * 31 + [("DINT", 2)] * 15 + [("INT", 1)] * 33
 def bench_project(folder: Path) -> Path:
     """The default project plus a 125-register holding block; Modbus on port 0, no OPC UA."""
     data = yaml.safe_load(PROJECT_FILE.read_text(encoding="utf-8"))
+    for prog in data["programs"]:  # written elsewhere: name the program by its module path
+        prog["class"] = "plc_runtime.default_project.programs." + prog["class"]
     address = BASE
     for i, (typ, n) in enumerate(BLOCK):
         data["tags"].append(

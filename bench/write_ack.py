@@ -91,7 +91,8 @@ def bare_server() -> Iterator[int]:
 
 @contextlib.contextmanager
 def runtime_server(folder: Path) -> Iterator[int]:
-    text = PROJECT_FILE.read_text(encoding="utf-8")
+    text = PROJECT_FILE.read_text(encoding="utf-8").replace(  # written elsewhere
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     project = folder / "project.yaml"
     project.write_text(text.replace("  opcua:\n", "  opcua:\n    enabled: false\n", 1))
     port = free_port()

@@ -15,8 +15,9 @@ PKG = Path(__file__).resolve().parents[1] / "plc_runtime"
 ALLOWED: dict[str, set[str]] = {
     "image": set(),
     "blocks": set(),
-    # the default project's programs stand on the blocks and the programs API
-    "default_project": {"image", "blocks", "program"},
+    # the default project's programs stand on the blocks, the programs API and (the paper
+    # loop) the paper's PID rule
+    "default_project": {"image", "blocks", "program", "tuning"},
     "program": {"image", "blocks"},  # ST programs instantiate the blocks (program.st.fblib)
     "io": {"image", "program"},
     "project": {"image", "program", "io"},

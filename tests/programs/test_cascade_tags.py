@@ -33,7 +33,9 @@ TAGS = """      tags:
 
 
 def renamed_project(tmp_path: Path, tags: str = TAGS) -> Path:
-    text = DEFAULT.read_text()
+    # a copy elsewhere names the default project's program by its module path
+    text = DEFAULT.read_text().replace(
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     for old, new in RENAMES.items():
         text = text.replace(old, new)
     text = text.replace("      flow_controller: fuzzy", tags + "      flow_controller: fuzzy", 1)

@@ -27,7 +27,8 @@ PASSWORD = "otto-pass-1"
 
 @pytest.fixture
 def runtime(tmp_path: Path) -> Iterator[RunningRuntime]:
-    text = PROJECT_FILE.read_text()
+    text = PROJECT_FILE.read_text().replace(
+        "class: spray_cascade:", "class: plc_runtime.default_project.programs.spray_cascade:")
     user = (f"    users:\n      - name: otto\n        role: operator\n"
             f"        password_hash: '{hash_password(PASSWORD, n=2**10)}'\n")
     assert "    anonymous: read\n" in text
