@@ -32,9 +32,10 @@ import yaml
 
 from bench.common import emit, machine, pct
 from plc_runtime.comm.mqtt.proto import Payload  # imported before the clock runs
+from plc_runtime.default_project import PROJECT_FILE, portable_text
 
 REPO = Path(__file__).resolve().parents[1]
-PROJECT = REPO / "hmi_tags.yaml"
+PROJECT = PROJECT_FILE
 
 
 def _free_port() -> int:
@@ -49,7 +50,7 @@ def _cpu_s(pid: int) -> float:
 
 
 def _project(tmp: Path, i: int, port: int, period_ms: int) -> Path:
-    data = yaml.safe_load(PROJECT.read_text())
+    data = yaml.safe_load(portable_text(PROJECT))
     data["project"]["name"] = f"robot{i:02d}"
     data["project"]["data_dir"] = str(tmp / f"data{i}")
     comm = data.setdefault("comm", {})

@@ -40,7 +40,7 @@ FLAGS = (
 
 def start_runtime(data: Path) -> tuple[subprocess.Popen[str], str]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "plc_runtime.cli", "run", "--config", "hmi_tags.yaml",
+        [sys.executable, "-m", "plc_runtime.cli", "run",
          "--data-dir", str(data), "--modbus-port", "0", "--opcua-port", "0",
          "--web-port", "0"],
         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True)

@@ -18,12 +18,13 @@ from pathlib import Path
 
 from plc_runtime.comm.passwords import hash_password
 from plc_runtime.comm.web.server import WebServer
+from plc_runtime.default_project import PROJECT_FILE
 from plc_runtime.project.loader import PlcConfig, UserSpec, load, with_overrides
 from plc_runtime.runner.runtime import CommThread
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.engine import ScanEngine
 
-PROJECT = Path(__file__).resolve().parents[2] / "hmi_tags.yaml"
+PROJECT = PROJECT_FILE  # loaded in place: its programs/ is beside it
 PASSWORDS = {"operator": "op-secret-1", "engineer": "eng-secret-2", "viewer": "view-secret-3"}
 _HASHES = {u: hash_password(p) for u, p in PASSWORDS.items()}
 

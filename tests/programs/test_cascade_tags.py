@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 from cascade_helpers import DEFAULT
 
+from plc_runtime.default_project import portable_text
+from plc_runtime.default_project.programs.cascade_tags import CascadeTags
 from plc_runtime.project.loader import ConfigError, load
 from plc_runtime.testing import PlcHarness
-from programs.cascade_tags import CascadeTags
 
 RENAMES = {
     "spray.enable": "boom.enable",
@@ -33,7 +34,8 @@ TAGS = """      tags:
 
 
 def renamed_project(tmp_path: Path, tags: str = TAGS) -> Path:
-    text = DEFAULT.read_text()
+    # a copy elsewhere names the default project's program by its module path
+    text = portable_text(DEFAULT)
     for old, new in RENAMES.items():
         text = text.replace(old, new)
     text = text.replace("      flow_controller: fuzzy", tags + "      flow_controller: fuzzy", 1)

@@ -14,13 +14,14 @@ import aiohttp
 from pymodbus.client import AsyncModbusTcpClient
 
 from plc_runtime.comm.passwords import hash_password
-from tests.runtime.support import REPO, RunningRuntime
+from plc_runtime.default_project import portable_text
+from tests.runtime.support import RunningRuntime
 
 PASSWORD = "op-secret-1"
 
 
 def project_with_operator(tmp: Path) -> Path:
-    text = (REPO / "hmi_tags.yaml").read_text()
+    text = portable_text()
     users = (f"    users:\n      - name: operator\n        role: operator\n"
              f"        password_hash: \"{hash_password(PASSWORD)}\"\n")
     assert "  opcua:\n" in text
