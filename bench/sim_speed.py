@@ -2,10 +2,9 @@
 
 The default project (``hmi_tags.yaml``: the spray cascade on the ``sim`` plant, a 10 ms
 task) is run on the virtual clock; the factor is virtual seconds per CPU second
-(``time.process_time``, so another process on the machine does not count), best of the
-rounds (as timeit advises: on a shared machine the fastest round is the least disturbed
-one; the median of the rounds is printed beside it). Run side by side, interleaved round
-by round, so a busy machine hits all alike:
+(``time.process_time``, so another process on the machine does not count). The headline is
+the median of the rounds, with the slowest and fastest round beside it and every round
+listed. Run side by side, interleaved round by round, so a busy machine hits all alike:
 
 * ``engine``: the same project with a program that does nothing and no plant (the
   engine's own cost per cycle: latch, snapshot, diagnostics);
@@ -13,8 +12,10 @@ by round, so a busy machine hits all alike:
   sections open (what the plant and its tags cost);
 * ``cascade``: the default project as shipped.
 
-The goal is ``cascade`` >= 200x real time (50 us per 10 ms cycle). The program's own scan
-time is also measured directly (per scan, median and mean, timed around ``scan``).
+The goal is a median ``cascade`` factor >= 400x real time (25 us per 10 ms cycle). The
+program's own scan time is also measured directly (per scan, median and mean, timed around
+``scan``). The load average is printed: CPU time still grows when other jobs share the
+cores (caches, frequency), so compare figures of one run.
 
 Run: ``python -m bench.sim_speed [--rounds 15] [--seconds 5]`` (prints JSON lines).
 """
@@ -22,6 +23,7 @@ Run: ``python -m bench.sim_speed [--rounds 15] [--seconds 5]`` (prints JSON line
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -35,6 +37,7 @@ from plc_runtime.project.loader import PlcConfig, load
 from plc_runtime.testing import PlcHarness
 
 ROOT = Path(__file__).resolve().parents[1]
+GOAL = 400.0  # median real-time factor of the cascade (issue 20)
 
 
 class Idle(Program):
@@ -56,8 +59,11 @@ class HoldPump(Program):
 
 
 def with_program(cfg: PlcConfig, cls: type[Program]) -> PlcConfig:
+    """``cfg`` with ``cls`` as its program; the safe values go (the project refuses a safe
+    value on a tag no program writes, and a safe value costs nothing while running)."""
     prog = cfg.programs[0]
-    return replace(cfg, programs=(replace(prog, cls=cls, params=None),))
+    tags = tuple(replace(t, safe=None) for t in cfg.tags)
+    return replace(cfg, programs=(replace(prog, cls=cls, params=None),), tags=tags)
 
 
 def harness(cfg: PlcConfig, driver: str | None = None) -> PlcHarness:
@@ -107,25 +113,30 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(args.rounds):
         for name, plc in plcs.items():
             taken[name].append(cpu_seconds(plc, args.seconds))
-    best = {name: min(t) for name, t in taken.items()}
     cycles = args.seconds / interval_s
-    us = {name: b / cycles * 1e6 for name, b in best.items()}
-    emit("sim_speed_machine", **machine(), interval_ms=cfg.tasks[0].interval_ms)
+    med = {name: statistics.median(t) for name, t in taken.items()}
+    us = {name: m / cycles * 1e6 for name, m in med.items()}
+    emit("sim_speed_machine", **machine(), interval_ms=cfg.tasks[0].interval_ms,
+         loadavg=[round(x, 2) for x in os.getloadavg()])
     for name in plcs:
-        emit("sim_speed", side=name, us_per_cycle=round(us[name], 2),
-             realtime_factor=round(args.seconds / best[name], 1),
-             median_realtime_factor=round(args.seconds / statistics.median(taken[name]), 1))
+        factors = [args.seconds / t for t in taken[name]]
+        emit("sim_speed", side=name, us_per_cycle_median=round(us[name], 2),
+             realtime_factor_median=round(args.seconds / med[name], 1),
+             realtime_factor_min=round(min(factors), 1),
+             realtime_factor_max=round(max(factors), 1),
+             rounds=[round(f, 1) for f in factors])
     scans = scan_times_us(plcs["cascade"], args.seconds)
+    factor = args.seconds / med["cascade"]
     emit("sim_speed_breakdown",
          engine_us=round(us["engine"], 2),
          sim_driver_us=round(us["engine+sim"] - us["engine"], 2),
          cascade_program_us=round(us["cascade"] - us["engine+sim"], 2),
          cascade_scan_median_us=round(statistics.median(scans), 2),
          cascade_scan_mean_us=round(statistics.fmean(scans), 2),
-         goal_factor=200.0,
-         cascade_factor=round(args.seconds / best["cascade"], 1),
-         cascade_median_factor=round(args.seconds / statistics.median(taken["cascade"]), 1),
-         goal_met=args.seconds / best["cascade"] >= 200.0)
+         goal_median_factor=GOAL,
+         cascade_median_factor=round(factor, 1),
+         goal_met=factor >= GOAL,
+         loadavg=[round(x, 2) for x in os.getloadavg()])
     for plc in plcs.values():
         plc.close()
     return 0

@@ -132,6 +132,14 @@ class Handle(Generic[T]):
     def value(self, v: T) -> None:
         raise NotImplementedError
 
+    @property
+    def cell(self) -> tuple[Any, int]:
+        """``(memoryview, index)`` of the tag, for an I/O driver's per-scan loop: reading
+        ``mv[index]`` gives the stored item (0/1 for a BOOL); storing there skips the
+        handle's write check and coercion, so a store that raises must be redone through
+        ``value``."""
+        return self._mv, self._i
+
     def _refuse(self) -> None:
         raise PermissionError(f"tag '{self.name}' was bound read-only; bind it with write=True")
 

@@ -55,7 +55,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable, Sequence
+import operator
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -122,6 +123,7 @@ _WRITES = {
     "rate_true",
 }
 _SENSORS = ("pressure", "flow")
+_EXTRAS = ("robot_speed", "pressure_true", "flow_true", "pump_speed_actual", "rate_true")
 
 
 @dataclass(frozen=True)
@@ -233,13 +235,21 @@ class SimDriver(IODriver):
         self._section_h: list[tuple[int, BoolHandle]] = []
         self._seen: dict[str, bool | int | float] = {}
         self._controls: list[tuple[str, Handle[Any]]] = []
-        self._extras: list[tuple[Handle[Any], int]] = []  # (handle, index in read_inputs' v)
         self._bypass_h: Handle[Any] | None = None
-        self._raw_p: Handle[Any] | None = None
-        self._raw_q: Handle[Any] | None = None
         self._width = [p.plant.boom.section_width_m(j) for j in range(self.plant.sections)]
         self._width_key: tuple[float, ...] | None = None
         self._open_width = 0.0
+        # the per-scan fast paths over the image's memoryviews (see _bind_cells)
+        self._watch: list[tuple[Any, Callable[[Any], Any]]] = []
+        self._watched: list[Any] = []
+        self._stores: list[tuple[Any, int, int]] = []
+        self._store_h: list[tuple[Handle[Any], int]] = []
+        self._want_rate = False
+        self._sec_mv: Any = None
+        self._sec_get: Callable[[Any], Any] | None = None
+        self._sec_raw: Any = None
+        self._cmd_cell: tuple[Any, int] = (None, 0)
+        self._bypass_cell: tuple[Any, int] | None = None
 
     # --- binding ---
 
@@ -289,27 +299,43 @@ class SimDriver(IODriver):
         for key in ("fault_pressure", "fault_flow", "clog_nozzle", "clog_pct", "speed_cmd"):
             if key in self._h:
                 self._seen[key] = self._h[key].value
-        self._pv_p: FloatHandle = self._h["pressure_pv"]  # type: ignore[assignment]
-        self._pv_q: FloatHandle = self._h["flow_pv"]  # type: ignore[assignment]
         self._cmd_pump: FloatHandle = self._h["pump_speed"]  # type: ignore[assignment]
-        self._raw_p = self._h.get("pressure_raw")
-        self._raw_q = self._h.get("flow_raw")
-        # the true values, through their handles (memoryview stores, cheaper than numpy's)
-        roles = ("robot_speed", "pressure_true", "flow_true", "pump_speed_actual", "rate_true")
-        self._extras = [
-            (h, k) for k, role in enumerate(roles) if (h := self._h.get(role)) is not None
-        ]
         self._controls = [
             (key, h)
             for key in ("fault_pressure", "fault_flow", "clog_nozzle", "clog_pct", "speed_cmd")
             if (h := self._h.get(key)) is not None
         ]
         self._bypass_h = self._h.get("bypass")
+        self._bind_cells()
         # start with the plant matching the commands the image holds, not a transient
         self.write_outputs()
         valves = tuple(1.0 if c else 0.0 for c in self._sections)
         self.state = self.state._replace(valve_open=valves)
         log.info("sim driver bound %d tag(s): %s", len(bound), ", ".join(bound))
+
+    def _bind_cells(self) -> None:
+        """The scan's reads and writes as memoryview items (a handle's property costs more
+        than the store itself): the client controls read per dtype group in one C call,
+        the section commands likewise, the inputs stored as ``mv[i] = value``."""
+        groups: dict[int, tuple[Any, list[int]]] = {}
+        for _key, h in self._controls:
+            mv, i = h.cell
+            groups.setdefault(id(mv), (mv, []))[1].append(i)
+        self._watch = [(mv, operator.itemgetter(*idx)) for mv, idx in groups.values()]
+        self._watched = [get(mv) for mv, get in self._watch]
+        roles = ("pressure_pv", "flow_pv", "pressure_raw", "flow_raw", *_EXTRAS)
+        self._store_h = [(h, k) for k, role in enumerate(roles) if (h := self._h.get(role))]
+        self._stores = [(*h.cell, k) for h, k in self._store_h]
+        self._want_rate = "rate_true" in self._h
+        mvs = {id(h.cell[0]) for _j, h in self._section_h}
+        if len(mvs) == 1:
+            self._sec_mv = self._section_h[0][1].cell[0]
+            self._sec_get = operator.itemgetter(*(h.cell[1] for _j, h in self._section_h))
+        else:
+            self._sec_mv, self._sec_get = None, None
+        self._sec_raw = None
+        self._cmd_cell = self._cmd_pump.cell
+        self._bypass_cell = self._bypass_h.cell if self._bypass_h is not None else None
 
     def bound_tags(self) -> dict[str, str]:
         """Which tag each role is bound to (role -> tag name)."""
@@ -319,50 +345,69 @@ class SimDriver(IODriver):
 
     def read_inputs(self, t_s: float, dt_s: float) -> None:
         self.time_s = t_s
-        if self._controls:
-            seen = self._seen
-            for key, h in self._controls:
-                v = h.value
-                if v != seen[key]:
-                    seen[key] = v
-                    self._control(key)
+        watched = self._watched
+        for g, (mv, get) in enumerate(self._watch):
+            now = get(mv)
+            if now != watched[g]:
+                watched[g] = now
+                self._poll_controls()
         self.state, out = self.plant.step(self.state, self._inputs, dt_s)
         self.outputs = out
         sp, sq = self._sp, self._sq
         ps = sensor_step(sp, self._ps, out.pressure_bar, self._noise_p.next(), dt_s)
         qs = sensor_step(sq, self._qs, out.boom_flow_lpm, self._noise_q.next(), dt_s)
         self._ps, self._qs = ps, qs
-        self.speed_kmh = self._profile.speed_kmh(t_s)
-        # scaled as NORM_X/SCALE_X would (see sim_plant.sensors.decode_raw)
-        self._pv_p.value = sp.lo + self._scale_p * ps.raw
-        self._pv_q.value = sq.lo + self._scale_q * qs.raw
-        if self._raw_p is not None:
-            self._raw_p.value = ps.raw
-        if self._raw_q is not None:
-            self._raw_q.value = qs.raw
-        if self._extras:
-            out = self.outputs
-            v = (self.speed_kmh, out.pressure_bar, out.boom_flow_lpm, out.pump_speed_pct,
-                 self.rate_l_per_ha)
-            for h, k in self._extras:
+        speed = self.speed_kmh = self._profile.speed_kmh(t_s)
+        v = (
+            # scaled as NORM_X/SCALE_X would (see sim_plant.sensors.decode_raw)
+            sp.lo + self._scale_p * ps.raw,
+            sq.lo + self._scale_q * qs.raw,
+            ps.raw,
+            qs.raw,
+            speed,
+            out.pressure_bar,
+            out.boom_flow_lpm,
+            out.pump_speed_pct,
+            self.rate_l_per_ha if self._want_rate else 0.0,
+        )
+        try:
+            for mv, i, k in self._stores:
+                mv[i] = v[k]
+        except (OverflowError, TypeError, ValueError):
+            # a value a REAL cannot hold (stored as inf), an INT out of range: the handles
+            # store or refuse it as they would for a program
+            for h, k in self._store_h:
                 h.value = v[k]
+
+    def _poll_controls(self) -> None:
+        seen = self._seen
+        for key, h in self._controls:
+            v = h.value
+            if v != seen[key]:
+                seen[key] = v
+                self._control(key)
 
     def write_outputs(self) -> None:
         i = self._inputs
-        cmd = self._cmd_pump.value
+        mv, k = self._cmd_cell
+        cmd = mv[k]
         if not math.isfinite(cmd):
             cmd = 0.0
         sections = i.sections
-        for j, h in self._section_h:
-            if h.value != sections[j]:
-                now = list(sections)
-                for k, hk in self._section_h:
-                    now[k] = hk.value
-                sections = self._sections = tuple(now)
-                break
+        raw = self._sec_get(self._sec_mv) if self._sec_get is not None else None
+        if raw is None or raw != self._sec_raw:
+            self._sec_raw = raw
+            for j, h in self._section_h:
+                if h.value != sections[j]:
+                    now = list(sections)
+                    for k, hk in self._section_h:
+                        now[k] = hk.value
+                    sections = self._sections = tuple(now)
+                    break
         bypass = i.bypass_open
-        if self._bypass_h is not None:
-            b = self._bypass_h.value
+        if self._bypass_cell is not None:
+            mv, k = self._bypass_cell
+            b = mv[k]
             if math.isfinite(b):
                 bypass = self._bypass = min(1.0, max(0.0, b / 100.0))
         # same tuples when only the pump command changed: the plant keeps its cached constants
