@@ -201,11 +201,12 @@ class SprayPlant:
         if dt_s > 0.0:
             u = inputs.pump_cmd_pct
             u = 0.0 if u <= 0.0 else (1.0 if u >= 100.0 else u / 100.0)
-            n, h, a_d, a_v = self._substeps(dt_s)
+            n, h, a_d, a_v = self._sub if dt_s == self._dt_key else self._substeps(dt_s)
             cap = self._c60 / h  # backward Euler; BDF2 uses 1.5 * cap
             solve = self._line.solve
-            moving = valves != self._settled_valves(cmds)
-            v = list(valves)
+            settled = self._settled if cmds is self._settled_key else self._settled_valves(cmds)
+            moving = valves is not settled and valves != settled
+            v = list(valves) if moving else cmds
             for _ in range(n):
                 s = u + (s - u) * a_d
                 if moving:
@@ -225,9 +226,8 @@ class SprayPlant:
                 pr_prev, pr = pr, nxt
             if abs(s - u) < 1e-12:
                 s = u
-            valves = tuple(v) if moving else self._settled
-        new = _new(SprayState, (s, pr, valves, pr_prev, h))
-        return new, self._outputs(new, ks, kb)
+            valves = tuple(v) if moving else settled
+        return _new(SprayState, (s, pr, valves, pr_prev, h)), self._flows(s, pr, valves, ks, kb)
 
     def _settled_valves(self, cmds: list[float]) -> tuple[float, ...]:
         if cmds is not self._settled_key:
@@ -238,13 +238,13 @@ class SprayPlant:
     def outputs(self, state: SprayState, inputs: SprayInputs) -> SprayOutputs:
         """The flows that go with a state (no time passes)."""
         _cmds, ks, kb, _k = self._prepare(inputs)
-        return self._outputs(state, ks, kb)
+        return self._flows(state.pump_speed_frac, state.pressure_bar, state.valve_open, ks, kb)
 
-    def _outputs(self, state: SprayState, ks: tuple[float, ...], kb: float) -> SprayOutputs:
-        pr = state.pressure_bar
-        s = state.pump_speed_frac
+    def _flows(
+        self, s: float, pr: float, valves: tuple[float, ...], ks: tuple[float, ...], kb: float
+    ) -> SprayOutputs:
         root = math.sqrt(pr) if pr > 0.0 else 0.0
-        sec = tuple([vj * kj * root for vj, kj in zip(state.valve_open, ks, strict=True)])
+        sec = tuple([vj * kj * root for vj, kj in zip(valves, ks, strict=True)])
         ln = self._line
         over = pr - ln.pc
         return _new(
