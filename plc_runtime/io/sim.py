@@ -324,7 +324,9 @@ class SimDriver(IODriver):
         self._watch = [(mv, operator.itemgetter(*idx)) for mv, idx in groups.values()]
         self._watched = [get(mv) for mv, get in self._watch]
         roles = ("pressure_pv", "flow_pv", "pressure_raw", "flow_raw", *_EXTRAS)
-        self._store_h = [(h, k) for k, role in enumerate(roles) if (h := self._h.get(role))]
+        self._store_h = [
+            (hs, k) for k, role in enumerate(roles) if (hs := self._h.get(role)) is not None
+        ]
         self._stores = [(*h.cell, k) for h, k in self._store_h]
         self._want_rate = "rate_true" in self._h
         mvs = {id(h.cell[0]) for _j, h in self._section_h}
