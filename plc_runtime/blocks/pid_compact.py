@@ -74,7 +74,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .pid_law import PIDCompactState, law_step, track
+from .pid_law import LawCoeffs, PIDCompactState, coeffs, law_step, track
 from .pid_params import (
     AUTOMATIC,
     ERR_CALCULATION,
@@ -123,6 +123,7 @@ __all__ = [
 SUBSTITUTE_ERRORS = ERR_INPUT_PER | ERR_INPUT_INVALID | ERR_CALCULATION | ERR_SETPOINT_INVALID
 TUNING_STATES = (PRETUNING, FINE_TUNING)
 _new_tuple = tuple.__new__  # a NamedTuple built from a tuple, without its __new__
+_INF = math.inf
 
 
 @dataclass(slots=True)
@@ -137,6 +138,26 @@ class _Scan:
     warn_l: bool = False
 
 
+# What a call needs of the params, worked out once (``PIDCompact.params``): a plain tuple
+# (faster to unpack than a NamedTuple) of the PV limits, the PV warning limits, the
+# setpoint limits within the PV limits, the output limits and Cycle (s).
+_Limits = tuple[float, float, float, float, float, float, float, float, float]
+
+
+def _limits(p: PIDCompactParams) -> _Limits:
+    return (
+        p.InputLowerLimit,
+        p.InputUpperLimit,
+        p.InputLowerWarning,
+        p.InputUpperWarning,
+        max(p.SetpointLowerLimit, p.InputLowerLimit),
+        min(p.SetpointUpperLimit, p.InputUpperLimit),
+        p.OutputLowerLimit,
+        p.OutputUpperLimit,
+        p.Cycle,
+    )
+
+
 class PIDCompact:
     """One PID_Compact instance: ``step(PIDInputs, dt_s) -> PIDOutputs``."""
 
@@ -145,6 +166,17 @@ class PIDCompact:
         self.state = PIDCompactState(gains=self.params.gains())
         self._pwm_dt = 0.0
         self._pwm_cycles = (1, 0, 0)
+
+    @property
+    def params(self) -> PIDCompactParams:
+        return self._params
+
+    @params.setter
+    def params(self, params: PIDCompactParams) -> None:
+        self._params = params
+        self._lim = _limits(params)
+        self._k_gains: PIDGains | None = None  # the gains self._k was computed from
+        self._k = coeffs(params.gains(), params.InvertControl)
 
     # ----------------------------------------------------------------- public API
 
@@ -191,9 +223,57 @@ class PIDCompact:
         return True
 
     def step(self, inp: PIDInputs, dt: float) -> PIDOutputs:
-        """One call of the block, ``dt`` s after the previous one."""
-        if not (dt > 0 and math.isfinite(dt)):
+        """One call of the block, ``dt`` s after the previous one.
+
+        The common call is done here in one pass: automatic, no command at the pins, valid
+        inputs within the PV limits. Any other call, or one whose law step fails, goes
+        to ``_full_step``, which gives the same result for the common call too."""
+        s = self.state
+        if not 0.0 < dt < _INF:  # also false for NaN
             raise PIDStepError(f"dt must be a positive number of seconds, not {dt!r}")
+        w, x, raw, dist, manual, _mv, ack, reset, activate, mode = inp
+        if (
+            s.State != AUTOMATIC or manual or ack or reset or activate or mode != s.mode_pin
+            or s.prev_manual or s.prev_ack or s.prev_reset or s.prev_activate
+        ):  # fmt: skip
+            return self._full_step(inp, dt)
+        pv_lo, pv_hi, warn_lo, warn_hi, sp_lo, sp_hi, out_lo, out_hi, cycle = self._lim
+        if self._params.InputPerOn:
+            if not -32768 < raw < 32767:  # also false for NaN
+                return self._full_step(inp, dt)
+            x = self._params.InputScaling.scale(raw)
+        # within the PV limits (which are finite) means finite; one check for the others
+        if not (pv_lo <= x <= pv_hi and -_INF < w + dist < _INF):
+            return self._full_step(inp, dt)
+        sp = w if w > sp_lo else sp_lo  # min(sp_hi, max(sp_lo, w)) without the calls
+        if sp >= sp_hi:
+            sp = sp_hi
+        since = s.since_alg + dt
+        due = since >= cycle - 0.5 * dt
+        if due:
+            k = self._k if s.gains is self._k_gains else self._coeffs()
+            u = law_step(s, k, out_lo, out_hi, sp, x, dist, since)
+            if u is None:  # nothing was changed yet
+                return self._full_step(inp, dt)
+            s.since_alg = 0.0
+        else:
+            u = s.output
+            s.since_alg = since
+        warn_h, warn_l = x >= warn_hi, x <= warn_lo
+        warn = WARN_INPUT_WARNING if warn_h or warn_l else 0
+        if w > sp_hi or w < sp_lo:
+            warn |= WARN_SETPOINT_LIMITED
+        s.Warning = s.Warning & ~WARN_SELF_CLEARING | warn
+        s.pv, s.sp = x, sp
+        s.output = s.last_valid = u
+        if due:
+            if dt != self._pwm_dt:
+                self._pwm_setup(dt)
+            start_period(s.pwm, u / 100.0, *self._pwm_cycles)
+        return self._outputs(u, tick(s.pwm), w >= sp_hi, w <= sp_lo, warn_h, warn_l)
+
+    def _full_step(self, inp: PIDInputs, dt: float) -> PIDOutputs:
+        """Any call: monitoring, commands, error reaction, modes, tuning, the law, PWM."""
         p, s = self.params, self.state
         scan = self._monitor(inp)
         pending = scan.pending
@@ -224,16 +304,28 @@ class PIDCompact:
             s.last_valid = u
         s.Warning |= warn
         if due:
-            if dt != self._pwm_dt:  # whole cycles per period and minimum on/off times
-                self._pwm_dt = dt
-                self._pwm_cycles = (
-                    whole_cycles(max(p.Cycle, dt), dt),
-                    whole_cycles(p.MinimumOnTime, dt),
-                    whole_cycles(p.MinimumOffTime, dt),
-                )
+            if dt != self._pwm_dt:
+                self._pwm_setup(dt)
             start_period(s.pwm, u / 100.0, *self._pwm_cycles)
         pwm = tick(s.pwm) if s.State != INACTIVE else False
-        return self._outputs(u, pwm, scan)
+        return self._outputs(u, pwm, scan.sp_h, scan.sp_l, scan.warn_h, scan.warn_l)
+
+    def _pwm_setup(self, dt: float) -> None:
+        """Whole cycles per PWM period and in the minimum on/off times, for calls dt s apart."""
+        p = self._params
+        self._pwm_dt = dt
+        self._pwm_cycles = (
+            whole_cycles(max(p.Cycle, dt), dt),
+            whole_cycles(p.MinimumOnTime, dt),
+            whole_cycles(p.MinimumOffTime, dt),
+        )
+
+    def _coeffs(self) -> LawCoeffs:
+        """The law's coefficients for the gains in use (tuning and retune change them)."""
+        g = self.state.gains
+        if g is not self._k_gains:
+            self._k_gains, self._k = g, coeffs(g, self._params.InvertControl)
+        return self._k
 
     # ----------------------------------------------------------------- monitoring
 
@@ -259,8 +351,7 @@ class PIDCompact:
             if scan.warn_h or scan.warn_l:
                 scan.warn |= WARN_INPUT_WARNING
         if math.isfinite(inp.Setpoint):
-            hi = min(p.SetpointUpperLimit, p.InputUpperLimit)
-            lo = max(p.SetpointLowerLimit, p.InputLowerLimit)
+            lo, hi = self._lim[4:6]
             scan.sp_h, scan.sp_l = inp.Setpoint >= hi, inp.Setpoint <= lo
             s.sp = min(hi, max(lo, inp.Setpoint))
             if inp.Setpoint > hi or inp.Setpoint < lo:
@@ -508,17 +599,21 @@ class PIDCompact:
     def _law(self, sp: float, pv: float, dist: float, h: float) -> float | None:
         p = self.params
         return law_step(
-            self.state, p.InvertControl, p.OutputLowerLimit, p.OutputUpperLimit, sp, pv, dist, h
+            self.state, self._coeffs(), p.OutputLowerLimit, p.OutputUpperLimit, sp, pv, dist, h
         )
 
     def _track(self, sp: float, pv: float, dist: float, h: float, u: float) -> None:
-        track(self.state, self.params.InvertControl, sp, pv, dist, h, u)
+        track(self.state, self._coeffs(), sp, pv, dist, h, u)
 
     # ----------------------------------------------------------------- outputs
 
-    def _outputs(self, u: float, pwm: bool, scan: _Scan) -> PIDOutputs:
+    def _outputs(
+        self, u: float, pwm: bool, sp_h: bool, sp_l: bool, warn_h: bool, warn_l: bool
+    ) -> PIDOutputs:
         s = self.state
-        per = max(-32768, min(32767, math.floor(u * PER_FULL_SCALE / 100.0 + 0.5)))
+        per = math.floor(u * PER_FULL_SCALE / 100.0 + 0.5)
+        if not -32768 <= per <= 32767:
+            per = -32768 if per < 0 else 32767
         g = s.gains
         # positional, in PIDOutputs' field order (a keyword call costs three times as much)
         return _new_tuple(
@@ -528,10 +623,10 @@ class PIDCompact:
                 u,  # Output
                 per,  # Output_PER
                 pwm,  # Output_PWM
-                scan.sp_h,  # SetpointLimit_H
-                scan.sp_l,  # SetpointLimit_L
-                scan.warn_h,  # InputWarning_H
-                scan.warn_l,  # InputWarning_L
+                sp_h,  # SetpointLimit_H
+                sp_l,  # SetpointLimit_L
+                warn_h,  # InputWarning_H
+                warn_l,  # InputWarning_L
                 s.State,
                 s.ErrorBits != 0,  # Error
                 s.ErrorBits,

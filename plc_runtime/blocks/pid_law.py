@@ -56,26 +56,32 @@ class PIDCompactState:
     Pu: float = 0.0
 
 
+# The gains as the law uses them, computed once per PIDGains by ``coeffs``: a plain tuple
+# (kps, b, c, Ti, Td, t1, kpd), as unpacking one is faster than a NamedTuple's fields.
+# kps = sign·Kp (sign -1 with InvertControl), b = PWeighting, c = DWeighting, Ti and Td
+# in s (0: that action off), t1 = a·Td the derivative delay in s, kpd = sign·Kp·Td.
+LawCoeffs = tuple[float, float, float, float, float, float, float]
+
+
+def coeffs(g: PIDGains, invert: bool) -> LawCoeffs:
+    kps = (-1.0 if invert else 1.0) * g.Gain
+    return kps, g.PWeighting, g.DWeighting, g.Ti, g.Td, g.TdFiltRatio * g.Td, kps * g.Td
+
+
 def pd_terms(
-    s: PIDCompactState, invert: bool, sp: float, pv: float, h: float
+    s: PIDCompactState, k: LawCoeffs, sp: float, pv: float, h: float
 ) -> tuple[float, float, float]:
     """(P, D, v) of a step, v = c·w − x, without changing the state."""
-    g = s.gains
-    sign = -1.0 if invert else 1.0
-    P = sign * g.Gain * (g.PWeighting * sp - pv)
-    v = g.DWeighting * sp - pv
+    kps, b, c, _ti, td, t1, kpd = k
+    v = c * sp - pv
     v_prev = v if s.v_prev is None else s.v_prev
-    if g.Td > 0:
-        t1 = g.TdFiltRatio * g.Td
-        D = (t1 * s.deriv + sign * g.Gain * g.Td * (v - v_prev)) / (t1 + h)
-    else:
-        D = 0.0
-    return P, D, v
+    D = (t1 * s.deriv + kpd * (v - v_prev)) / (t1 + h) if td > 0 else 0.0
+    return kps * (b * sp - pv), D, v
 
 
 def law_step(
     s: PIDCompactState,
-    invert: bool,
+    k: LawCoeffs,
     lo: float,
     hi: float,
     sp: float,
@@ -86,33 +92,37 @@ def law_step(
     """One algorithm step in automatic mode: the limited output, or None (and no state
     change) if it is not a finite number. Output limits ``lo``..``hi``; ``h`` in s."""
     if s.bumpless:
-        track(s, invert, sp, pv, dist, h, s.output)
+        track(s, k, sp, pv, dist, h, s.output)
         return s.output
-    P, D, v = pd_terms(s, invert, sp, pv, h)
-    g = s.gains
-    sign = -1.0 if invert else 1.0
-    d_i = sign * g.Gain * h / g.Ti * (sp - pv) if g.Ti > 0 else 0.0
-    integral = s.integral + d_i
+    kps, b, c, ti, td, t1, kpd = k  # pd_terms, inline: this runs at every step
+    P = kps * (b * sp - pv)
+    v = c * sp - pv
+    v_prev = v if s.v_prev is None else s.v_prev
+    D = (t1 * s.deriv + kpd * (v - v_prev)) / (t1 + h) if td > 0 else 0.0
+    i0 = s.integral
+    d_i = kps * h / ti * (sp - pv) if ti > 0 else 0.0
+    integral = i0 + d_i
     u = P + integral + D + dist
     if u > hi and d_i > 0:  # integrate only until the output reaches the limit
-        integral = min(integral, max(s.integral, hi - P - D - dist))
+        integral = min(integral, max(i0, hi - P - D - dist))
         u = P + integral + D + dist
     elif u < lo and d_i < 0:
-        integral = max(integral, min(s.integral, lo - P - D - dist))
+        integral = max(integral, min(i0, lo - P - D - dist))
         u = P + integral + D + dist
     if not math.isfinite(u):
         return None
     s.integral, s.deriv, s.v_prev = integral, D, v
     s.P, s.I, s.D = P, integral, D
-    return min(hi, max(lo, u))
+    # min(hi, max(lo, u)) without the calls (lo < hi)
+    return u if lo < u < hi else lo if u <= lo else hi
 
 
 def track(
-    s: PIDCompactState, invert: bool, sp: float, pv: float, dist: float, h: float, u: float
+    s: PIDCompactState, k: LawCoeffs, sp: float, pv: float, dist: float, h: float, u: float
 ) -> None:
     """Follow an output ``u`` set from outside the law (manual, tuning, substitute), so
     that automatic mode starts from it: bumpless transfer."""
-    P, D, v = pd_terms(s, invert, sp, pv, h)
+    P, D, v = pd_terms(s, k, sp, pv, h)
     if not math.isfinite(P + D):
         return
     s.integral = u - P - D - dist

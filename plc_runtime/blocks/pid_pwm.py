@@ -39,20 +39,23 @@ def start_period(
     pwm: PWMState, duty: float, cycles: int, min_on_cycles: int, min_off_cycles: int
 ) -> None:
     """Begin a PWM period of ``cycles`` calls with ``duty`` in [0, 1]."""
-    cycles = max(1, cycles)
-    duty = min(1.0, max(0.0, duty))
+    # (comparisons rather than min/max: this runs at every algorithm step)
+    if cycles < 1:
+        cycles = 1
+    duty = duty if 0.0 < duty < 1.0 else 1.0 if duty >= 1.0 else 0.0  # NaN: 0
     wanted = duty * cycles + pwm.carry
     if wanted < min_on_cycles or wanted <= 0.0:
         on = 0
     elif cycles - wanted < min_off_cycles:
         on = cycles
     else:
-        on = min(cycles, max(0, math.floor(wanted + 0.5)))
+        on = math.floor(wanted + 0.5)  # 0..cycles, as 0 < wanted <= cycles here
     pwm.cycles_per_period = cycles
     pwm.on_cycles = on
     pwm.position = 0
     # Bounded: a period can owe at most one period either way.
-    pwm.carry = min(float(cycles), max(-float(cycles), wanted - on))
+    carry = wanted - on
+    pwm.carry = carry if -cycles < carry < cycles else float(cycles if carry > 0 else -cycles)
 
 
 def tick(pwm: PWMState) -> bool:

@@ -39,7 +39,7 @@ def test_bank_equals_scalar_on_random_sequences(seed: int) -> None:
     bank = PIDCompactBank(params)
     scalars = [PIDCompact(p) for p in params]
     manual = np.zeros(n, dtype=bool)
-    switched = 0
+    switched = at_hi = at_lo = sp_cut = 0
     for k in range(calls):
         dt = float(rng.choice([0.01, 0.05, 0.1]))
         sp = rng.uniform(-20.0, 140.0, n)  # also beyond the setpoint and PV limits
@@ -64,11 +64,18 @@ def test_bank_equals_scalar_on_random_sequences(seed: int) -> None:
             ).Output
             for i, pid in enumerate(scalars)
         ]
+        # exact (stronger than the 1e-9 asked): the same arithmetic in the same order
         np.testing.assert_array_equal(got, np.array(want), err_msg=f"call {k}")
+        auto = ~manual
+        at_hi += int(np.sum(auto & (got == bank.out_hi)))
+        at_lo += int(np.sum(auto & (got == bank.out_lo)))
+        sp_cut += int(np.sum((sp > bank.sp_hi) | (sp < bank.sp_lo)))
         p, i_, d = bank.P, bank.I, bank.D
         comps = np.array([pid.components for pid in scalars])
         np.testing.assert_array_equal(np.stack([p, i_, d], axis=1), comps)
     assert switched > 50  # the sequences did exercise manual <-> automatic
+    # ... and automatic at both output limits, and setpoints beyond their limits
+    assert at_hi > 100 and at_lo > 100 and sp_cut > 1000
 
 
 def test_bank_saturates_and_leaves_saturation_like_the_scalar() -> None:
