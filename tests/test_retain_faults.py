@@ -55,6 +55,10 @@ def run_until(eng: ScanEngine, pred: Callable[[], bool], what: str) -> None:
     end = time.monotonic() + 20
     while not pred():
         assert time.monotonic() < end, f"timed out waiting for {what}"
+        if eng.retain is not None and eng.retain.in_flight is not None:
+            # the writer thread works in real time: let it, instead of racing the virtual
+            # clock past the stall bound (5 virtual s) while it is scheduled out
+            time.sleep(0.0005)
         eng.run_for(0.01)
 
 
@@ -92,7 +96,10 @@ def test_full_disk_raises_the_alarm_retries_and_saves_the_value_once_space_is_ba
     assert "No space left on device" in caplog.text and "not saved: r.sp" in caplog.text
     assert caplog.text.count("commit failed") == 1  # said once, not at every retry
     assert on_disk(data)["r.sp"] == 5.5  # the last good generation, untouched
-    assert not list(data.glob("*.tmp"))  # a failed attempt gives its space back
+    # a failed attempt gives its space back: no temporary file, unless the writer thread is
+    # in the middle of the next attempt (its result not yet taken by the engine)
+    assert eng.retain is not None
+    assert not list(data.glob("*.tmp")) or eng.retain.in_flight is not None
     assert alarm(eng) and eng.snapshot()["r.sp"] == 7.25
     filler.unlink()
     # nothing is written again: the value still differs from the committed one, so it goes

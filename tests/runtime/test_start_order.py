@@ -30,7 +30,7 @@ DIAG = ("plc.lateness_max_ms", "plc.overruns", "plc.skipped", "plc.cycle_count")
 
 def project(tmp_path: Path) -> PlcConfig:
     return with_overrides(load(PROJECT_FILE), data_dir=tmp_path, modbus_port=free_port(),
-                          opcua_port=free_port())
+                          opcua_port=free_port(), web_port=0)
 
 
 def read_diag(cfg: PlcConfig) -> dict[str, bool | int | float]:
@@ -42,7 +42,7 @@ def read_diag(cfg: PlcConfig) -> dict[str, bool | int | float]:
 def test_in_process_the_first_deadline_comes_after_the_servers_listen(tmp_path: Path) -> None:
     cfg = project(tmp_path)
     rt = Runtime(cfg, RealClock())
-    assert {s.name for s in rt.servers} == {"modbus", "opcua"}
+    assert {s.name for s in rt.servers} == {"modbus", "opcua", "web"}
     listening: dict[str, int] = {}
     for server in rt.servers:
         start = server.start
@@ -57,7 +57,7 @@ def test_in_process_the_first_deadline_comes_after_the_servers_listen(tmp_path: 
     th.start()
     try:
         wait_for(lambda: rt.engine.t0_ns > 0, 60, "the first deadline")
-        assert len(listening) == 2
+        assert len(listening) == 3
         assert rt.engine.t0_ns >= max(listening.values())
         start_up_ms = (max(listening.values()) - began) / 1e6
         wait_for(lambda: rt.engine.cycle >= 300, 30, "3 s of scans")

@@ -18,7 +18,8 @@ FACTORS = ("ke", "kec", "kp_scale", "ki_scale", "kd_scale", "rule_error")
 def project_copy(tmp_path: Path) -> Path:
     src = paper_project()
     shutil.copy(src, tmp_path / "paper.yaml")
-    shutil.copy(src.with_name("paper_loop.py"), tmp_path / "paper_loop.py")
+    (tmp_path / "programs").mkdir()  # its program, found beside the copy as a user's would be
+    shutil.copy(src.parent / "programs" / "paper_loop.py", tmp_path / "programs" / "paper_loop.py")
     return tmp_path / "paper.yaml"
 
 
