@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,7 @@ tasks: [{{name: main, interval_ms: 10}}]
 comm:
   modbus: {{enabled: false}}
   opcua: {{enabled: false}}
+  web: {{enabled: false}}
   mqtt:
     enabled: true
     group_id: {GROUP}
@@ -244,7 +246,12 @@ def test_split_mode_comm_process_killed_and_restarted(broker: Broker, sub: Subsc
     try:
         _t, raw = sub.get("NBIRTH", 30)
         first = {m.name: m.value for m in psp.NBirth.decode(raw).metrics}["bdSeq"]
-        found = re.search(r"comm process (\d+) ready", (tmp_path / "err.log").read_text())
+        found = None
+        end = time.monotonic() + 30  # the log line may follow the NBIRTH by a moment
+        while found is None and time.monotonic() < end:
+            found = re.search(r"comm process (\d+) ready", (tmp_path / "err.log").read_text())
+            if found is None:
+                time.sleep(0.05)
         assert found, (tmp_path / "err.log").read_text()
         os.kill(int(found.group(1)), signal.SIGKILL)
         _t, raw = sub.get("NDEATH", 10)
