@@ -15,30 +15,7 @@ use (``Gain``, ``Ti``, ``Td``, best as retained tags), and call
 ``pid.retune(Gain=tag.value, ...)`` when a client has written a gain tag (``retune``
 returns False and does nothing when the values are the ones in use).
 
-Control law (PIDT1, two degrees of freedom), w setpoint, x process value::
-
-    y = Kp·[(b·w − x) + 1/(Ti·s)·(w − x) + Td·s/(a·Td·s + 1)·(c·w − x)] + Disturbance
-
-Kp = Gain, b = PWeighting, c = DWeighting, a = TdFiltRatio; InvertControl negates the
-PID part. Ti = 0 switches the integral action off (it then keeps its last value as a
-bias, so manual → automatic stays bumpless), Td = 0 the derivative action.
-
-Discretisation, with h the algorithm sample time (the accumulated call time since the
-last algorithm step) and k the step index:
-
-- P_k = Kp·(b·w_k − x_k)
-- I_k = I_{k−1} + Kp·h/Ti·(w_k − x_k)            (backward Euler; I is in output units,
-  so changing Gain or Ti at run time does not make the output jump through I)
-- D_k = (T1·D_{k−1} + Kp·Td·(v_k − v_{k−1})) / (T1 + h), v = c·w − x, T1 = a·Td
-  (backward Euler of the filtered derivative: stable for every h, a = 0 allowed).
-  On the first step v_{k−1} = v_k: no derivative kick at start.
-- Output = clamp(P + I + D + Disturbance, OutputLowerLimit, OutputUpperLimit)
-
-Anti-windup by conditional integration (clamping): an integral step that would drive
-the unlimited output beyond a limit is cut to what brings the output exactly to the
-limit (and dropped if P + D + Disturbance alone are beyond it). The integral stays at
-its value from the moment of saturation, and the output leaves the limit as soon as the
-error reverses.
+The control law (PIDT1, 2 degrees of freedom), its discretisation and anti-windup: ``pid_law``.
 
 The algorithm runs every call when ``Cycle`` is 0, else whenever the accumulated call
 time reaches ``Cycle`` (to half a call), so its sample time is a whole multiple of the
@@ -104,6 +81,7 @@ from .pid_params import (
     PIDOutputs,
     PIDParamError,
     PIDStepError,
+    call_limits,
 )
 from .pid_pwm import start_period, tick, whole_cycles
 from .pid_tuning import DONE, FAILED, FineTuner, Pretuner, TuneLimits
@@ -138,26 +116,6 @@ class _Scan:
     warn_l: bool = False
 
 
-# What a call needs of the params, worked out once (``PIDCompact.params``): a plain tuple
-# (faster to unpack than a NamedTuple) of the PV limits, the PV warning limits, the
-# setpoint limits within the PV limits, the output limits and Cycle (s).
-_Limits = tuple[float, float, float, float, float, float, float, float, float]
-
-
-def _limits(p: PIDCompactParams) -> _Limits:
-    return (
-        p.InputLowerLimit,
-        p.InputUpperLimit,
-        p.InputLowerWarning,
-        p.InputUpperWarning,
-        max(p.SetpointLowerLimit, p.InputLowerLimit),
-        min(p.SetpointUpperLimit, p.InputUpperLimit),
-        p.OutputLowerLimit,
-        p.OutputUpperLimit,
-        p.Cycle,
-    )
-
-
 class PIDCompact:
     """One PID_Compact instance: ``step(PIDInputs, dt_s) -> PIDOutputs``."""
 
@@ -174,7 +132,7 @@ class PIDCompact:
     @params.setter
     def params(self, params: PIDCompactParams) -> None:
         self._params = params
-        self._lim = _limits(params)
+        self._lim = call_limits(params)
         self._k_gains: PIDGains | None = None  # the gains self._k was computed from
         self._k = coeffs(params.gains(), params.InvertControl)
 

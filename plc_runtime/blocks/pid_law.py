@@ -1,8 +1,32 @@
 """The automatic-mode law of PIDCompact and the state it works on.
 
-Pure functions over ``PIDCompactState``; the discretisation and the anti-windup are
-described in ``pid_compact``'s module docstring. ``PIDCompactBank`` repeats the same
-arithmetic in the same order with numpy, so both give identical numbers.
+Pure functions over ``PIDCompactState``. ``PIDCompactBank`` repeats the same arithmetic in
+the same order with numpy, so both give identical numbers.
+
+Control law (PIDT1, two degrees of freedom), w setpoint, x process value::
+
+    y = Kp·[(b·w − x) + 1/(Ti·s)·(w − x) + Td·s/(a·Td·s + 1)·(c·w − x)] + Disturbance
+
+Kp = Gain, b = PWeighting, c = DWeighting, a = TdFiltRatio; InvertControl negates the
+PID part. Ti = 0 switches the integral action off (it then keeps its last value as a
+bias, so manual → automatic stays bumpless), Td = 0 the derivative action.
+
+Discretisation, with h the algorithm sample time (the accumulated call time since the
+last algorithm step) and k the step index:
+
+- P_k = Kp·(b·w_k − x_k)
+- I_k = I_{k−1} + Kp·h/Ti·(w_k − x_k)            (backward Euler; I is in output units,
+  so changing Gain or Ti at run time does not make the output jump through I)
+- D_k = (T1·D_{k−1} + Kp·Td·(v_k − v_{k−1})) / (T1 + h), v = c·w − x, T1 = a·Td
+  (backward Euler of the filtered derivative: stable for every h, a = 0 allowed).
+  On the first step v_{k−1} = v_k: no derivative kick at start.
+- Output = clamp(P + I + D + Disturbance, OutputLowerLimit, OutputUpperLimit)
+
+Anti-windup by conditional integration (clamping): an integral step that would drive
+the unlimited output beyond a limit is cut to what brings the output exactly to the
+limit (and dropped if P + D + Disturbance alone are beyond it). The integral stays at
+its value from the moment of saturation, and the output leaves the limit as soon as the
+error reverses.
 """
 
 from __future__ import annotations

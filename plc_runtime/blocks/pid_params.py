@@ -256,3 +256,23 @@ class PIDOutputs(NamedTuple):
     Gain: float
     Ti: float
     Td: float
+
+
+# What a call needs of the params, worked out once (by ``PIDCompact`` when its params are
+# set): a plain tuple (faster to unpack than a NamedTuple) of the PV limits, the PV warning
+# limits, the setpoint limits within the PV limits, the output limits and Cycle (s).
+Limits = tuple[float, float, float, float, float, float, float, float, float]
+
+
+def call_limits(p: PIDCompactParams) -> Limits:
+    return (
+        p.InputLowerLimit,
+        p.InputUpperLimit,
+        p.InputLowerWarning,
+        p.InputUpperWarning,
+        max(p.SetpointLowerLimit, p.InputLowerLimit),
+        min(p.SetpointUpperLimit, p.InputUpperLimit),
+        p.OutputLowerLimit,
+        p.OutputUpperLimit,
+        p.Cycle,
+    )
